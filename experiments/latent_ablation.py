@@ -84,8 +84,10 @@ def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
         train_latent(data, run, config, resume=(run / CHECKPOINT).is_file(), seed=args.seed, progress=True)
         timing["train_s"] = timing.get("train_s", 0.0) + time.perf_counter() - t0
         fileio.write_json(timing_path, timing)
+    if args.train_only:
+        return []
     settings = {"method": args.method, "per_category": args.eval_per_category, "n_pairs": args.pairs,
-                "seed": args.seed, "n_samples": args.samples}
+                "seed": args.seed, "n_samples": args.samples, "bf16": args.bf16}
     rows = []
     for split in SPLITS:
         path = run / f"eval_{split}.json"
@@ -97,7 +99,7 @@ def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
             t0 = time.perf_counter()
             res = evaluate_latent(run, data, split=split, resolution=args.resolution, n_pairs=args.pairs,
                                   seed=args.seed, per_category=args.eval_per_category, n_samples=args.samples,
-                                  method=args.method)
+                                  method=args.method, bf16=args.bf16)
             write_result(res, path)
             timing[f"eval_{split}_s"] = time.perf_counter() - t0
             fileio.write_json(timing_path, timing)
@@ -113,7 +115,7 @@ def _command(args, name: str) -> str:
     return shlex.join(["python", "experiments/latent_ablation.py", "--data", str(args.data), "--out", str(args.out),
                        "--variants", name, "--seed", str(args.seed), "--resolution", str(args.resolution),
                        "--eval-per-category", str(args.eval_per_category), "--pairs", str(args.pairs),
-                       "--method", args.method])
+                       "--method", args.method] + (["--bf16"] if args.bf16 else []))
 
 
 def _fmt(v, scale, digits=2):
@@ -146,23 +148,28 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
     lines += comparison(rows)
     lines += ["", "## Variants (exact definitions)", ""]
     lines += [f"* `{v}`: {d}" for v, d in DEFINITIONS.items()]
+    from wordrobe_lite.dataset import open_dataset
+
+    per_cat = open_dataset(args.data).config.per_category
+    default = LatentConfig.default()
     lines += ["", "## Budget (the same for every variant; a REDUCED budget, not the paper's)", "",
-              f"* Data: `{args.data}` built with `wordrobe data make --out {args.data} --per-category 6 --seed 0` "
-              "(default DataConfig preset: 19 categories x 6 garments; the 12 seen categories train, "
-              "the 7 unseen categories are test-only).",
+              f"* Data: `{args.data}` built with `wordrobe data make --out {args.data} --per-category {per_cat} "
+              f"--seed 0` (default DataConfig preset: 19 categories x {per_cat} garments; the 12 seen categories "
+              "train, the 7 unseen categories are test-only).",
               f"* Training: `LatentConfig.ablation()` = the `default()` architecture (latent {base.latent_dim}, "
               f"decoders {base.decoder_blocks} x {base.decoder_width}, k = {base.k}, {base.n_points} encoder points, "
-              f"{base.queries_per_garment} queries per garment, batch {base.batch_size}, lr {base.lr}) with "
-              f"{base.epochs_coarse} + {base.epochs_fine} epochs (the default preset has 40 + 20, the paper 20 + 10 "
-              "on ~1000x more data); single-stage variants train "
+              f"batch {base.batch_size}, AdamW lr {base.lr} with a cosine decay to {base.lr_final:g} x lr in each "
+              f"stage) with {base.queries_per_garment} queries per garment, bf16 autocast and "
+              f"{base.epochs_coarse} + {base.epochs_fine} epochs (the default preset: {default.queries_per_garment} "
+              f"queries, {default.epochs_coarse} + {default.epochs_fine} epochs; the paper 20 + 10 epochs on "
+              "~25x more garments); single-stage variants train "
               f"{base.epochs_coarse + base.epochs_fine} epochs in their one stage. Seed {args.seed}.",
               f"* Evaluation: method `{args.method}` (" + ("NDF-style projected points, see the discussion"
               if args.method == "points" else f"MeshUDF meshes at resolution {args.resolution}") +
-              f"), at most {args.eval_per_category} garment(s) per category (the first by id), {args.samples} "
+              f"{', bf16 decoding' if args.bf16 else ''}), at most {args.eval_per_category} garment(s) per category (the first by id), {args.samples} "
               f"surface samples per garment, {args.pairs} random interpolation pairs per split.",
-              "* Hardware: 2 shared CPU cores, 1 torch thread per process (other jobs ran at the same time, so "
-              "wall times are only indicative; `train (s)` counts only the last, resumed training session of a "
-              "variant that was interrupted and resumed).", "",
+              "* Hardware: 2 shared CPU cores, 1 torch thread per process (another training ran at the same time, "
+              "so wall times are only indicative).", "",
               "| variant | train (s) | eval unseen (s) | eval seen (s) |",
               "|---|---:|---:|---:|"]
     for v in dict.fromkeys(r["variant"] for r in rows):
@@ -170,35 +177,30 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
         lines.append(f"| {v} | {t.get('train_s', 0):.0f} | {t.get('eval_unseen_s', 0):.0f} | "
                      f"{t.get('eval_seen_s', 0):.0f} |")
     lines += ["", "## Commands", "", "```",
-              f"wordrobe data make --out {args.data} --per-category 6 --seed 0",
+              f"wordrobe data make --out {args.data} --per-category {per_cat} --seed 0",
               shlex.join(["python", "experiments/latent_ablation.py", "--data", str(args.data), "--out",
                           str(args.out), "--seed", str(args.seed), "--resolution", str(args.resolution),
                           "--eval-per-category", str(args.eval_per_category), "--pairs", str(args.pairs),
-                       "--method", args.method]),
+                          "--method", args.method] + (["--bf16"] if args.bf16 else [])),
               "```", "", "Each row of the JSON also holds the command that reproduces that variant alone.", ""]
     shipped = {sp: args.results / f"latent_default_{sp}.json" for sp in SPLITS}
     if all(f.is_file() for f in shipped.values()):
         lines += ["## Shipped model (`LatentSpace.pretrained()`, `wordrobe_lite/assets/latent_default.pt`)", "",
-                  "Same data, `default()` preset with 20 + 10 epochs (WordRobe's epoch counts; the default preset's "
-                  "40 + 20 cut to fit ~15 min of shared CPU; about 30 min of wall on the shared machine), seed 0, "
-                  "fp16 weights (3.1 MB); evaluated like the table above.",
-                  "", "| split | CD x1e4 | P2S x1e2 | Delta-area % | Delta-vol % | garments (empty) |",
-                  "|---|---:|---:|---:|---:|---:|"]
+                  f"The `default()` preset at its full budget ({default.epochs_coarse} + {default.epochs_fine} "
+                  f"epochs, {default.queries_per_garment} queries per garment, bf16) on the default dataset "
+                  "(`data/default`: 8 garments per category), seed 0, fp16 weights; made and evaluated by "
+                  "`bash experiments/train_default_model.sh`. Its test garments are other garments than the "
+                  "table's (another dataset), so compare orders of magnitude, not digits.",
+                  "", "| split | CD x1e4 | P2S x1e2 | Delta-area % | Delta-vol % | garments (empty) | evaluation |",
+                  "|---|---:|---:|---:|---:|---:|---|"]
         for sp, f in shipped.items():
             res = fileio.read_json(f)
             o, it = res["overall"], res["interpolation"]
+            how = (f"{res['method']}" + (f" @ {res['resolution']}" if res.get("resolution") else "") +
+                   f", {res['n_samples']} samples, {it['n_pairs']} pairs")
             lines.append(f"| {sp} | {_fmt(o['cd'], 1e4)} | {_fmt(o['p2s'], 1e2, 3)} | {_fmt(it['delta_area'], 100)} | "
-                         f"{_fmt(it['delta_vol'], 100)} | {o['n']} ({o['n_empty']}) |")
-        lines += ["", "```",
-                  f"wordrobe data make --out {args.data} --per-category 6 --seed 0",
-                  f"wordrobe train latent --data {args.data} --out runs/latent_default --preset default --seed 0 "
-                  "--epochs 20 10 --threads 1",
-                  "python -c \"from wordrobe_lite.latent import export_asset; export_asset('runs/latent_default')\""]
-        lines += [f"wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data {args.data} --split {sp} "
-                  f"--per-category {args.eval_per_category} --pairs {args.pairs} --samples {args.samples} "
-                  f"--method {args.method} --seed {args.seed} --json results/latent_default_{sp}.json"
-                  for sp in SPLITS]
-        lines += ["```", ""]
+                         f"{_fmt(it['delta_vol'], 100)} | {o['n']} ({o['n_empty']}) | {how} |")
+        lines += [""]
     if args.notes and Path(args.notes).is_file():
         lines += [Path(args.notes).read_text(encoding="utf-8").rstrip(), ""]
     fileio.atomic_write_bytes(path, "\n".join(lines).encode("utf-8"))
@@ -257,7 +259,10 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=3_000, help="surface samples per garment for CD/P2S")
     p.add_argument("--method", choices=("mesh", "points"), default="points",
                    help="decoded surface for CD/P2S: MeshUDF meshes or NDF-projected points (see evaluate.py)")
+    p.add_argument("--bf16", action="store_true", help="decode under bfloat16 autocast in the evaluation")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--train-only", action="store_true",
+                   help="train (or resume) the variants and stop; evaluate later by running without this flag")
     p.add_argument("--results", type=Path, default=REPO / "results", help="where to write the result files")
     p.add_argument("--notes", type=Path, default=REPO / "results" / "latent_ablation_notes.md",
                    help="hand-written discussion appended to the markdown (if the file exists)")
@@ -271,6 +276,8 @@ def main(argv=None) -> int:
     rows_path = args.results / "latent_ablation.json"
     for name in args.variants:  # the result files are rewritten after each variant (partial results survive)
         new = run_variant(name, args.data, args.out, args)
+        if args.train_only:
+            continue
         rows = json.loads(rows_path.read_text()) if rows_path.is_file() else []  # re-read: another runner may
         rows = sorted([r for r in rows if r["variant"] != name] + new,           # work on other variants
                       key=lambda r: (VARIANTS.index(r["variant"]), SPLITS.index(r["split"])))

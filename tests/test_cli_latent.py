@@ -6,7 +6,7 @@ import pytest
 
 from wordrobe_lite.cli import main
 
-from test_train import make_fake_dataset  # the fake-dataset helper lives beside the training tests
+from fakes import make_fake_dataset
 
 
 @pytest.fixture(scope="module")
@@ -58,10 +58,30 @@ def test_reconstruct_is_close_to_its_input_and_deterministic(trained, tmp_path):
     assert main(args + ["--out", str(tmp_path / "a.obj")]) == 0
     assert main(args + ["--out", str(tmp_path / "b.obj")]) == 0
     assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+    assert (tmp_path / "a.png").stat().st_size > 1000  # preview: input | reconstruction
     rec = read_obj(tmp_path / "a.obj")
     assert len(rec.faces) > 100
     own, other = _chamfer(rec, ds.mesh(ds.entries[0])), _chamfer(rec, ds.mesh(ds.entries[5]))
     assert own < 0.5 * other, (own, other)
+
+    # an input in centimetres, somewhere else in space: the reconstruction comes back overlaying it
+    import trimesh
+
+    from wordrobe_lite.fileio import write_obj
+
+    gt = ds.mesh(ds.entries[0])
+    moved = trimesh.Trimesh(np.asarray(gt.vertices) * 100 + np.array([40.0, 250.0, -30.0]), gt.faces, process=False)
+    write_obj(tmp_path / "skirt_cm.obj", moved)
+    assert main(["reconstruct", str(tmp_path / "skirt_cm.obj"), "--model", str(run), "--units", "cm",
+                 "--category", "skirt_2_panels", "--resolution", "32", "--out", str(tmp_path / "cm.obj"), "--no-preview"]) == 0
+    back = read_obj(tmp_path / "cm.obj")
+    assert not (tmp_path / "cm.png").exists()
+    assert _chamfer(back, moved) / 100 ** 2 < 2 * own + 1e-6  # the same fit, in the input's cm frame
+    assert np.abs(back.bounds.mean(0) - moved.bounds.mean(0)).max() < 5.0  # centred on the input (cm)
+
+    # bf16 decoding gives nearly the same surface
+    assert main(args + ["--out", str(tmp_path / "bf.obj"), "--bf16", "--no-preview"]) == 0
+    assert _chamfer(read_obj(tmp_path / "bf.obj"), rec) < 0.2 * other
     assert main(["reconstruct", str(src), "--model", str(run), "--out", str(tmp_path / "a.ply")]) == 2
     assert main(["reconstruct", str(tmp_path / "missing.obj"), "--model", str(run),
                  "--out", str(tmp_path / "c.obj")]) == 2
@@ -76,15 +96,19 @@ def test_interpolate_ends_at_the_reconstructions_and_sample_writes_garments(trai
     opts = ["--model", str(run), "--frame", "canonical", "--units", "m", "--resolution", "32"]
     assert main(["interpolate", a, b, "--steps", "3", "--out", str(tmp_path / "interp")] + opts) == 0
     assert sorted(p.name for p in (tmp_path / "interp").iterdir()) == [
-        "latents.npz", "step_000.obj", "step_001.obj", "step_002.obj"]
+        "latents.npz", "preview.png", "step_000.obj", "step_001.obj", "step_002.obj"]
     assert main(["reconstruct", a, "--out", str(tmp_path / "a.obj")] + opts) == 0
-    assert (tmp_path / "interp" / "step_000.obj").read_bytes() == (tmp_path / "a.obj").read_bytes()
+    from wordrobe_lite.fileio import read_obj
+
+    # canonical input: the reconstruction and the first interpolation step are the same surface
+    np.testing.assert_allclose(read_obj(tmp_path / "interp" / "step_000.obj").vertices,
+                               read_obj(tmp_path / "a.obj").vertices, atol=1e-5)
     z = np.load(tmp_path / "interp" / "latents.npz")["latents"]
     np.testing.assert_allclose(z[1], 0.5 * (z[0] + z[2]), atol=1e-6)
 
     assert main(["sample", "--n", "2", "--temperature", "0.5", "--out", str(tmp_path / "s"), "--model", str(run),
                  "--resolution", "32"]) == 0
-    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == ["latents.npz", "sample_000.obj",
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == ["latents.npz", "preview.png", "sample_000.obj",
                                                                   "sample_001.obj"]
     assert main(["sample", "--n", "0", "--out", str(tmp_path / "t"), "--model", str(run)]) == 2
     assert main(["sample", "--out", str(tmp_path / "t"), "--model", str(tmp_path / "norun")]) == 2

@@ -8,7 +8,7 @@ import pytest
 
 from wordrobe_lite.config import LatentConfig
 
-from test_train import DATA_CFG, _tube  # the fake-garment helpers live beside the training tests
+from fakes import DATA_CFG, cone_tube as _tube, make_fake_dataset
 
 
 def make_split_dataset(root):
@@ -42,7 +42,7 @@ def trained(tmp_path_factory):
     cfg = LatentConfig.tiny()
     import dataclasses
 
-    cfg = dataclasses.replace(cfg, epochs_coarse=30, epochs_fine=1, lr=5e-3)
+    cfg = dataclasses.replace(cfg, epochs_coarse=30, epochs_fine=1, lr=5e-3, lr_schedule="constant")
     train_latent(data, root / "run", cfg, seed=0, progress=False)
     return data, root / "run"
 
@@ -95,6 +95,11 @@ def test_evaluate_numbers_schema_and_determinism(trained):
     assert row["cd"] < 0.5 * chamfer_distance(_network(other), _network(gt), n=4000)
     assert row["p2s"] < 0.05  # network units: a tight fit of a ~1-unit garment
 
+    # bf16 decoding is recorded and measures nearly the same surfaces
+    fast = evaluate_latent(run, data, **dict(kw, bf16=True))
+    assert fast["bf16"] is True and res["bf16"] is False
+    assert fast["overall"]["p2s"] == pytest.approx(o["p2s"], rel=0.25, abs=2e-3)
+
     # a different seed moves the pairs (and alpha) but the split is the same
     res2 = evaluate_latent(run, data, **dict(kw, seed=4, split="all"))
     assert res2["overall"]["n"] == 3 and set(res2["per_category"]) == {"skirt_2_panels", "skirt_waistband"}
@@ -111,7 +116,6 @@ def test_evaluate_errors(trained, tmp_path):
         evaluate_latent(tmp_path / "norun", data, progress=False)
     with pytest.raises(FileNotFoundError, match="index.json"):
         evaluate_latent(run, tmp_path / "nodata", progress=False)
-    from test_train import make_fake_dataset
 
     seen_only = make_fake_dataset(tmp_path / "seen_only")
     with pytest.raises(ValueError, match="no test garments in split 'unseen'"):
@@ -153,7 +157,6 @@ def test_ablation_switches_train_what_they_say(tmp_path):
     from wordrobe_lite.models import GarmentUDF
     from wordrobe_lite.train import TrainSet, stage_level, stage_target, train_latent
 
-    from test_train import make_fake_dataset
 
     data = make_fake_dataset(tmp_path / "data")
     tiny = dataclasses.replace(LatentConfig.tiny(), epochs_coarse=1, epochs_fine=0)

@@ -1,7 +1,6 @@
 """View-composited texturing: rasteriser, composite, UV atlas, projection, inpainting, metrics."""
 from __future__ import annotations
 
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,39 +15,7 @@ from wordrobe_lite.texture.project import texel_map
 from wordrobe_lite.texture.raster import coverage_count, rasterize
 from wordrobe_lite.texture.uv import check_uvs, make_atlas
 
-
-def tube(n_around=40, n_up=16, radius=(0.16, 0.11), height=0.6, y0=0.8):
-    """An open elliptic tube (a skirt-like garment without UVs), ~1.3k faces."""
-    a = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
-    y = np.linspace(y0, y0 + height, n_up)
-    A, Y = np.meshgrid(a, y)
-    r = 1 + 0.15 * (Y - y0) / height
-    v = np.stack([radius[0] * r * np.sin(A), Y, radius[1] * r * np.cos(A)], axis=-1).reshape(-1, 3)
-    faces = []
-    for i in range(n_up - 1):
-        for j in range(n_around):
-            p, q = i * n_around + j, i * n_around + (j + 1) % n_around
-            faces += [[p, q, p + n_around], [q, q + n_around, p + n_around]]
-    return trimesh.Trimesh(v, np.array(faces), process=False)
-
-
-class PositionGenerator:
-    """Test generator: colour = position mapped linearly into RGB (a view-independent texture)."""
-
-    name = "position"
-
-    def __init__(self, lo, hi):
-        self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
-        self.calls = 0
-
-    def colour(self, p):
-        return np.clip((p - self.lo) / (self.hi - self.lo) * 255, 0, 255)
-
-    def generate(self, depth, mask, prompt, seed=0, surface=None, normals=None):
-        self.calls += 1
-        img = np.zeros(depth.shape + (3,), np.uint8)
-        img[mask] = np.rint(self.colour(surface[mask])).astype(np.uint8)
-        return SimpleNamespace(image=img, understood={"test": True}, ignored=[], backend="position")
+from fakes import PositionGenerator, tube
 
 
 class ViewDependentGenerator(PositionGenerator):

@@ -12,7 +12,7 @@ from wordrobe_lite.cli import main
 from wordrobe_lite.texture.export import export_result, load_mesh
 from wordrobe_lite.texture.pipeline import TextureConfig, texture_mesh
 
-from test_texture import PositionGenerator, tube
+from fakes import PositionGenerator, tube
 
 TINY = TextureConfig.tiny()
 

@@ -5,56 +5,15 @@ import dataclasses
 import json
 import math
 
-import numpy as np
 import pytest
 import torch
 
-from wordrobe_lite.config import DataConfig, LatentConfig
+from wordrobe_lite.config import LatentConfig
 from wordrobe_lite.losses import dist_loss, grad_loss, latent_loss, udf_labels
 
-#: A very small ground truth so the fake dataset builds in about a second.
-DATA_CFG = DataConfig(per_category=6, n_surface=300, n_near=(300, 300, 200), n_uniform=200, n_points=300,
-                      coarse_faces=150, coarse_smooth_iters=2)
+from fakes import make_fake_dataset
+
 TINY = LatentConfig.tiny()
-
-
-def _tube(radius_top: float, radius_bottom: float, y_top: float, y_bottom: float, n_theta: int = 24,
-          n_h: int = 8):
-    """An open (capless) truncated cone around the body axis in canonical metres: a skirt-like surface."""
-    import trimesh
-
-    t = np.linspace(0, 2 * np.pi, n_theta, endpoint=False)
-    s = np.linspace(0, 1, n_h)
-    r = radius_top + (radius_bottom - radius_top) * s
-    y = y_top + (y_bottom - y_top) * s
-    v = np.stack([np.outer(r, np.cos(t)), np.repeat(y[:, None], n_theta, 1), np.outer(r, np.sin(t))], -1)
-    v = v.reshape(-1, 3)
-    faces = []
-    for i in range(n_h - 1):
-        for j in range(n_theta):
-            a, b = i * n_theta + j, i * n_theta + (j + 1) % n_theta
-            c, d = a + n_theta, b + n_theta
-            faces += [(a, c, b), (b, c, d)]
-    return trimesh.Trimesh(v, np.array(faces), process=False)
-
-
-def make_fake_dataset(root, n: int = 6, n_test: int = 1):
-    """A dataset in the on-disk format v1 made of analytic open surfaces (written by `dataset.write_garment`)."""
-    from wordrobe_lite import dataset
-
-    rng = np.random.default_rng(123)
-    entries = []
-    for i in range(n):
-        rt, rb = 0.14 + 0.02 * i, 0.18 + 0.05 * i
-        mesh = _tube(rt, rb, 1.05, 0.55 + 0.04 * i)
-        split = "test" if i >= n - n_test else "train"
-        entry = {"id": f"skirt_{i:04d}", "category": "skirt_2_panels", "group": "seen", "split": split,
-                 "seed": i, "params": {"top": rt, "bottom": rb}, "captions": ["a skirt"],
-                 "path": f"skirt_2_panels/skirt_{i:04d}", "source": "procedural"}
-        entries.append(dataset.write_garment(root, entry, mesh, DATA_CFG, np.random.default_rng([7, i])))
-    dataset.write_index(root, 0, dataset.config_dict(DATA_CFG), entries)
-    del rng
-    return root
 
 
 @pytest.fixture(scope="module")
@@ -249,3 +208,21 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
     assert len(steps) == 2 * 2  # 5 garments -> 3 per rank (padded) -> 2 steps of batch 2, per epoch
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoint.pt", "loss_curve.png",
                                                                     "metrics.jsonl"]
+
+
+def test_learning_rate_schedule_is_a_pure_function_of_the_step():
+    from wordrobe_lite.train import _check_config, learning_rate
+
+    cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1)
+    lrs = [learning_rate(cfg, s, 50) for s in range(50)]
+    assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(1e-4)
+    assert all(a >= b for a, b in zip(lrs, lrs[1:]))                  # decays monotonically
+    assert lrs[25] == pytest.approx(1e-4 + 0.9e-3 * 0.5 * (1 + math.cos(math.pi * 25 / 49)))
+    flat = dataclasses.replace(cfg, lr_schedule="constant")
+    assert {learning_rate(flat, s, 50) for s in range(50)} == {1e-3}
+    with pytest.raises(ValueError, match="lr_schedule"):
+        _check_config(dataclasses.replace(cfg, lr_schedule="linear"))
+    with pytest.raises(ValueError, match="lr_final"):
+        _check_config(dataclasses.replace(cfg, lr_final=2.0))
+    with pytest.raises(ValueError, match="bn_calibration_every"):
+        _check_config(dataclasses.replace(cfg, bn_calibration_every=0))

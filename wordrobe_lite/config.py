@@ -71,15 +71,18 @@ class LatentConfig:
     n_freqs: int = 10                            # NeRF positional-encoding frequencies (10 -> 63 dims)
     udf_clip: float = 0.1                        # UDF clip distance, network units
     batch_size: int = 8                          # garments per step (per process under torchrun)
-    queries_per_garment: int = 512               # UDF queries drawn per garment per step
-    lr: float = 5e-4                             # AdamW learning rate
+    queries_per_garment: int = 1_024             # UDF queries drawn per garment per step
+    lr: float = 5e-4                             # AdamW learning rate (peak)
+    lr_schedule: str = "cosine"                  # per step within each stage: "cosine" (to lr * lr_final) or "constant"
+    lr_final: float = 0.05                       # final learning rate of the cosine schedule, as a fraction of lr
     weight_decay: float = 1e-4                   # AdamW weight decay
-    epochs_coarse: int = 40                      # stage 1: encoder + coarse decoder
-    epochs_fine: int = 20                        # stage 2: fine decoder (stage-1 weights frozen)
+    epochs_coarse: int = 250                     # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
+    epochs_fine: int = 80                        # stage 2: fine decoder (stage-1 weights frozen)
     lambda_dist: float = 1.0                     # WordRobe loss weights
     lambda_grad: float = 0.3
     lambda_latent: float = 0.2
-    bn_calibration: bool = True                  # re-estimate BatchNorm statistics on the train set each epoch
+    bn_calibration: bool = True                  # re-estimate BatchNorm statistics on the train set ("precise BN")
+    bn_calibration_every: int = 10               # ... every this many epochs and at the end of each stage
     group: str = "seen"                          # which garments train the latent space
     split: str = "train"
     bf16: bool = False                           # bfloat16 autocast (CPU or GPU); fp32 master weights
@@ -90,26 +93,30 @@ class LatentConfig:
     @classmethod
     def tiny(cls) -> "LatentConfig":
         return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder_width=64, decoder_blocks=2,
-                   n_freqs=6, batch_size=4, queries_per_garment=512, lr=1e-3, epochs_coarse=2, epochs_fine=1)
+                   n_freqs=6, batch_size=4, queries_per_garment=512, lr=1e-3, epochs_coarse=2, epochs_fine=1,
+                   bn_calibration_every=1)
 
     @classmethod
     def default(cls) -> "LatentConfig":
+        # about 3300 steps on the default dataset (~77 training garments): ~65 min on one core of this CPU
+        # with --bf16 (bench/train.py); WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
         return cls()
 
     @classmethod
     def paper(cls) -> "LatentConfig":
         # DrapeNet's sizes and WordRobe's 20 + 10 epochs; batch, queries and lr are our choices for one GPU
         return cls(n_points=20_000, k=20, decoder_width=512, decoder_blocks=5, batch_size=16,
-                   queries_per_garment=20_000, lr=1e-4, epochs_coarse=20, epochs_fine=10)
+                   queries_per_garment=20_000, lr=1e-4, epochs_coarse=20, epochs_fine=10, bn_calibration_every=1)
 
     @classmethod
     def ablation(cls) -> "LatentConfig":
         """The reduced budget shared by every variant of the latent ablation (``experiments/latent_ablation.py``).
 
-        The ``default()`` architecture with fewer epochs (so that five variants train on two CPU cores in
-        about half an hour); the variants change only the switches below and the loss weights.
+        The ``default()`` architecture with half the queries and about a fifth of the steps (80 epochs, ~640 steps
+        on a 6-per-category dataset, so that five variants train one after the other on one CPU core in about
+        75 minutes with bf16); the variants change only the switches below and the loss weights.
         """
-        return cls(epochs_coarse=6, epochs_fine=3)
+        return cls(queries_per_garment=512, epochs_coarse=60, epochs_fine=20, bf16=True)
 
     @classmethod
     def preset(cls, name: str) -> "LatentConfig":

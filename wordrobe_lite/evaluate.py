@@ -149,7 +149,8 @@ def _mean(xs) -> float | None:
 
 def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: int = 96, n_pairs: int = 8,
                     seed: int = 0, per_category: int | None = None, n_samples: int = 20_000,
-                    level: str | None = None, progress: bool = True, method: str = "mesh") -> dict:
+                    level: str | None = None, progress: bool = True, method: str = "mesh",
+                    bf16: bool = False) -> dict:
     """Reconstruction (CD, P2S) and interpolation (Delta-area, Delta-volume) numbers of a latent space.
 
     ``model_or_run``: a `wordrobe_lite.latent.LatentSpace`, a run folder / checkpoint / model file, or
@@ -158,7 +159,8 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
     dict (keys ``overall``, ``per_category``, ``garments``, ``interpolation`` and the settings); a decoded
     mesh that comes out empty counts in ``overall["n_empty"]`` and is left out of the means.  ``method``:
     "mesh" (MeshUDF, the paper's protocol) or "points" (NDF projection, no interpolation numbers; module
-    docstring).
+    docstring).  ``bf16``: decode under bfloat16 autocast (faster on CPUs with bf16 matmul; recorded in the
+    result).
     """
     from tqdm.auto import tqdm
 
@@ -182,6 +184,7 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
                          "seen = held-out seen-category garments); build a dataset with those categories")
     space = _as_space(model_or_run)
     level = level or space.level
+    saved_bf16, space.bf16 = space.bf16, bool(bf16)
     seed = int(seed)
 
     rng = np.random.default_rng(seed)
@@ -222,6 +225,7 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
             bar.update()
     finally:
         bar.close()
+        space.bf16 = saved_bf16
 
     per_cat = {}
     for cat in dict.fromkeys(g["category"] for g in garments):
@@ -232,7 +236,7 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
         "format": RESULT_FORMAT, "version": 1,
         "model": str(space.source) if space.source is not None else None,
         "data": str(Path(data_dir)), "split": split, "level": level, "method": method,
-        "resolution": int(resolution) if method == "mesh" else None,
+        "resolution": int(resolution) if method == "mesh" else None, "bf16": bool(bf16),
         "seed": seed, "n_samples": int(n_samples), "per_category_limit": per_category,
         "units": {"cd": "squared network units (x 1e4 in the paper's tables)", "p2s": "network units",
                   "delta_area": "fraction", "delta_vol": "fraction"},

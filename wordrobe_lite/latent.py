@@ -76,6 +76,7 @@ class LatentSpace:
     level: str = "fine"           # decoder used by default: "fine" once the fine stage has run
     device: object = "cpu"
     source: Path | None = None
+    bf16: bool = False            # decode under bfloat16 autocast (~2.5x faster where the CPU has bf16 matmul)
 
     @classmethod
     def pretrained(cls, device: str = "cpu") -> "LatentSpace":
@@ -158,13 +159,17 @@ class LatentSpace:
         """A torch callable ``(N, 3) -> (N,)``: the decoded UDF of latent ``z`` in network units."""
         import torch
 
+        from .models import logits_to_udf
+
         zt = torch.as_tensor(np.asarray(z, dtype=np.float32).reshape(1, -1), device=self.device)
         lvl = level or self.level
         model = self.model
 
         def udf(q):
             q = torch.as_tensor(q, dtype=torch.float32, device=zt.device)
-            return model.udf(zt, q.reshape(1, -1, 3), lvl)[0]
+            with torch.autocast(zt.device.type, dtype=torch.bfloat16, enabled=bool(self.bf16)):
+                logits = model.logits(zt, q.reshape(1, -1, 3), lvl)[0]
+            return logits_to_udf(logits.float(), model.udf_clip)
 
         return udf
 

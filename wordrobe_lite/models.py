@@ -114,9 +114,14 @@ class EdgeConv(nn.Module):
         if bn.affine:
             scale = scale * bn.weight
         shift = -mean * scale + (bn.bias if bn.affine else 0.0)
-        ext = g.amax(dim=2)
-        if bool((scale < 0).any()):
-            ext = torch.where(scale >= 0, ext, g.amin(dim=2))
+        # the extreme neighbour per channel is found without autograd and then gathered from ``neigh``: the
+        # backward is a scatter into (B, N, C) instead of amax's tie-splitting pass over the (B, N, k, C) edges
+        with torch.no_grad():
+            arg = g.max(dim=2).indices  # (much faster on CPU than argmax over a middle dimension)
+            if bool((scale < 0).any()):
+                arg = torch.where(scale >= 0, arg, g.min(dim=2).indices)
+            nbr = torch.gather(idx, 2, arg)                                  # (B, N, C) point indices
+        ext = torch.gather(neigh, 1, nbr)
         return F.leaky_relu((ext + centre) * scale + shift, 0.2)
 
     def forward_naive(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:

@@ -79,7 +79,8 @@ def close_renderers() -> None:
             pass
 
 
-def _size_hw(size) -> tuple[int, int]:
+def image_size(size) -> tuple[int, int]:
+    """``(height, width)`` of an image size given as one int (square) or a ``(height, width)`` pair."""
     if isinstance(size, (int, np.integer)):
         h = w = int(size)
     else:
@@ -228,13 +229,13 @@ def orthographic_depth(mesh, view="front", size=(256, 256), extent=None):
 def view_frame(mesh, view="front", size=(256, 256), extent=None) -> ViewFrame:
     """The `ViewFrame` that `orthographic_depth` uses for these arguments."""
     _check_mesh(mesh)
-    return _frame_view(np.asarray(mesh.vertices, dtype=np.float64), view, _size_hw(size), extent)
+    return _frame_view(np.asarray(mesh.vertices, dtype=np.float64), view, image_size(size), extent)
 
 
 def _depth(mesh, view, size, extent):
     _check_mesh(mesh)
     pyrender = _pyrender()
-    h, w = _size_hw(size)
+    h, w = image_size(size)
     vf = _frame_view(np.asarray(mesh.vertices, dtype=np.float64), view, (h, w), extent)
     scene = pyrender.Scene(bg_color=[0, 0, 0, 0])
     scene.add(_scene_mesh(mesh, pyrender))
@@ -267,7 +268,7 @@ def render_views(mesh, views=("front", "side"), size=256, extent=None, bg=(255, 
     """
     _check_mesh(mesh)
     pyrender = _pyrender()
-    h, w = _size_hw(size)
+    h, w = image_size(size)
     verts = np.asarray(mesh.vertices, dtype=np.float64)
     half = max(_half_height(verts, vw, (h, w)) for vw in views) if same_scale and views else None
     out = []
@@ -298,7 +299,7 @@ def gallery(items, out_path, views=("front", "side"), size=192, ncols=None) -> P
     items = list(items)
     if not items:
         raise ValueError("gallery needs at least one (label, mesh) item")
-    h, w = _size_hw(size)
+    h, w = image_size(size)
     ncols = int(ncols or min(4, len(items)))
     if ncols < 1:
         raise ValueError(f"ncols must be >= 1, got {ncols}")

@@ -11,9 +11,11 @@ Follows DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe (Srivastava et
 AdamW, garments of group ``config.group`` / split ``config.split`` (default: seen / train).  Each step draws,
 for each garment of the batch, ``n_points`` encoder points and ``queries_per_garment`` UDF queries from its
 stored samples with a generator seeded by ``(seed, stage, epoch, garment)``: the data a step sees depends on
-nothing else (not on the process count, not on an interruption).  After each epoch, BatchNorm statistics of
-the trained modules are re-estimated on the whole train set ("precise BN", `calibrate_batchnorm`), so eval
-mode (running statistics, used to decode one garment at a time) matches the trained weights.
+nothing else (not on the process count, not on an interruption).  The learning rate follows a per-step
+cosine schedule within each stage (`learning_rate`).  Every ``bn_calibration_every`` epochs and at the end of
+each stage, BatchNorm statistics of the trained modules are re-estimated on the whole train set ("precise BN",
+`calibrate_batchnorm`), so eval mode (running statistics, used to decode one garment at a time) matches the
+trained weights.
 
 ``out_dir`` receives, atomically after every epoch: ``checkpoint.pt`` (model, optimizer, RNG states, config,
 stage, epoch, history, package version), ``metrics.jsonl`` (one JSON record per step and per epoch) and
@@ -48,7 +50,20 @@ CKPT_VERSION = 1
 STAGES = ("coarse", "fine")
 PLOT_EVERY_S = 60.0
 #: Config fields that may differ on resume (training length); every other field must match the checkpoint.
+#: (Changing the length of a stage also stretches its cosine learning-rate schedule from that step on.)
 RESUMABLE_FIELDS = ("epochs_coarse", "epochs_fine")
+LR_SCHEDULES = ("cosine", "constant")
+
+
+def learning_rate(config: LatentConfig, step: int, total: int) -> float:
+    """Learning rate of step ``step`` of ``total`` in a stage: constant, or cosine from lr to lr * lr_final.
+
+    A pure function of the step (no scheduler state), so a resumed run follows the same schedule.
+    """
+    if config.lr_schedule == "constant" or total <= 1:
+        return float(config.lr)
+    t = min(max(step / (total - 1), 0.0), 1.0)
+    return float(config.lr) * (config.lr_final + (1.0 - config.lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
 # ----------------------------------------------------------------------------------------------- config
@@ -74,6 +89,12 @@ def _check_config(config: LatentConfig) -> None:
     for name in ("epochs_coarse", "epochs_fine", "n_freqs"):
         if int(getattr(config, name)) < 0:
             raise ValueError(f"LatentConfig.{name} must be >= 0, got {getattr(config, name)}")
+    if config.lr_schedule not in LR_SCHEDULES:
+        raise ValueError(f"LatentConfig.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, got {config.lr_schedule!r}")
+    if not 0.0 <= float(config.lr_final) <= 1.0:
+        raise ValueError(f"LatentConfig.lr_final is a fraction of lr in [0, 1], got {config.lr_final}")
+    if int(config.bn_calibration_every) < 1:
+        raise ValueError(f"LatentConfig.bn_calibration_every must be >= 1, got {config.bn_calibration_every}")
     if config.k > config.n_points:
         raise ValueError(f"LatentConfig.k = {config.k} exceeds n_points = {config.n_points}")
     if config.stage1_target not in STAGES:
@@ -500,6 +521,9 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                     sums: dict[str, float] = {}
                     for step in range(steps_per_epoch):
                         idx = batches[step]
+                        lr = learning_rate(config, epoch * steps_per_epoch + step, n_epochs * steps_per_epoch)
+                        for group in opt.param_groups:
+                            group["lr"] = lr
                         b = {k: v.to(device) for k, v in trainset.batch(idx, st, seed, epoch).items()}
                         try:
                             vals = training_step(step_module, opt, b, config, st, device)
@@ -520,12 +544,12 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                         bar.set_postfix(epoch=epoch, loss=f"{rec['loss']:.4f}")
                         for cb in cbs:
                             cb(dict(rec, model=model))
-                    if config.bn_calibration:
+                    done = epoch + 1 == n_epochs
+                    if config.bn_calibration and (done or (epoch + 1) % config.bn_calibration_every == 0):
                         calibrate_batchnorm(model, trainset, st, seed, epoch, device)
-                    erec = {"event": "epoch", "stage": st, "epoch": epoch,
+                    erec = {"event": "epoch", "stage": st, "epoch": epoch, "lr": lr,
                             **{k: v / steps_per_epoch for k, v in sums.items()}}
                     history.append(erec)
-                    done = epoch + 1 == n_epochs
                     if done and st not in completed:
                         completed.append(st)
                     if done and st == "coarse":

@@ -27,9 +27,9 @@ def _check_space(space) -> None:
 
 
 def _blank(size, n_views: int) -> np.ndarray:
-    from .render import _size_hw
+    from .render import image_size
 
-    h, w = _size_hw(size)
+    h, w = image_size(size)
     img = np.full((h, w * n_views, 3), 255, np.uint8)
     img[h // 2 - 1: h // 2 + 1, :] = 200  # a thin grey rule: "decoded to nothing" rather than a missing image
     return img

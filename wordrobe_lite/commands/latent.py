@@ -74,6 +74,7 @@ def add_parser(subparsers) -> None:
     e.add_argument("--method", choices=("mesh", "points"), default="mesh",
                    help="mesh: MeshUDF meshes (the paper's protocol); points: NDF-style projected points "
                         "(seconds per garment, CD/P2S only)")
+    e.add_argument("--bf16", action="store_true", help="decode under bfloat16 autocast (faster; recorded in the JSON)")
     e.add_argument("--threads", type=int, help="torch CPU threads")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_evaluate_latent)
@@ -89,6 +90,9 @@ def add_parser(subparsers) -> None:
         q.add_argument("--level", choices=("coarse", "fine"), default=None,
                        help="decoder (default: fine when trained)")
         q.add_argument("--seed", type=int, default=0, help="seed (point sampling / latent sampling)")
+        q.add_argument("--bf16", action="store_true",
+                       help="decode under bfloat16 autocast (about 2.5x faster on CPUs with bf16 matmul)")
+        q.add_argument("--no-preview", action="store_true", help="do not render the preview PNG")
 
     def mesh_options(q):
         q.add_argument("--frame", choices=frames, default="auto", help="source frame preset of the input meshes")
@@ -97,7 +101,9 @@ def add_parser(subparsers) -> None:
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it and decode "
-                                          "the latent into an open mesh (MeshUDF), written as OBJ in metres.")
+                                          "the latent into an open mesh (MeshUDF), written as OBJ in the input's own frame "
+                                          "and units (so it overlays the input), plus OUT.png (input | "
+                                          "reconstruction).")
     r.add_argument("mesh", help="garment mesh file (OBJ/PLY/GLB/OFF/STL) or Korosteleva sample folder")
     common(r, "OBJ file to write")
     mesh_options(r)
@@ -105,7 +111,8 @@ def add_parser(subparsers) -> None:
 
     s = subparsers.add_parser("sample", help="decode new garments sampled from the latent space",
                               description="Sample latents from the Gaussian of the training garments' latents "
-                                          "and decode each into DIR/sample_XXX.obj (plus DIR/latents.npz).")
+                                          "and decode each into DIR/sample_XXX.obj (canonical metres), plus DIR/latents.npz "
+                                          "and DIR/preview.png.")
     s.add_argument("--n", type=int, default=4, help="how many garments")
     s.add_argument("--temperature", type=float, default=1.0, help="spread of the sampling (1 = the data's)")
     common(s, "folder to write the OBJ files into")
@@ -113,7 +120,8 @@ def add_parser(subparsers) -> None:
 
     i = subparsers.add_parser("interpolate", help="decode garments along the line between two garments' latents",
                               description="Encode two garment meshes and decode K latents on the straight line "
-                                          "between them into DIR/step_XXX.obj (plus DIR/latents.npz).")
+                                          "between them into DIR/step_XXX.obj (canonical metres), plus DIR/latents.npz and "
+                                          "DIR/preview.png.")
     i.add_argument("a", help="first garment mesh")
     i.add_argument("b", help="second garment mesh")
     i.add_argument("--steps", type=int, default=5, help="number of garments, both ends included")
@@ -170,7 +178,7 @@ def _evaluate_latent(args) -> int:
         raise ValueError(f"--json must name a .json file, got {args.json}")
     res = evaluate_latent(args.model, args.data, split=args.split, resolution=args.resolution, n_pairs=args.pairs,
                           seed=args.seed, per_category=args.per_category, n_samples=args.samples,
-                          level=args.level, progress=not args.no_progress, method=args.method)
+                          level=args.level, progress=not args.no_progress, method=args.method, bf16=args.bf16)
 
     def fmt(v, scale=1.0):
         return "   n/a" if v is None else f"{v * scale:8.3f}"
@@ -191,25 +199,43 @@ def _evaluate_latent(args) -> int:
 def _space(args):
     from ..latent import LatentSpace
 
-    return LatentSpace.pretrained() if args.model is None else LatentSpace.load(args.model)
+    space = LatentSpace.pretrained() if args.model is None else LatentSpace.load(args.model)
+    space.bf16 = bool(getattr(args, "bf16", False))
+    return space
 
 
-def _load_mesh(path, args):
+def _load_mesh(path, args, with_report: bool = False):
     from ..garments.io import prepare_mesh
 
-    mesh, _, _ = prepare_mesh(path, frame=args.frame, units=args.units, category=args.category)
-    return mesh
+    mesh, _, report = prepare_mesh(path, frame=args.frame, units=args.units, category=args.category)
+    return (mesh, report) if with_report else mesh
 
 
-def _write_decoded(space, z, path, args) -> None:
-    from ..fileio import write_obj
-
+def _decode(space, z, path, args):
     mesh = space.decode(z, resolution=args.resolution, level=args.level)
     if len(mesh.faces) == 0:
         raise ValueError(f"the decoded surface for {path} is empty (the UDF never gets close to 0): the model in "
                          f"{args.model or 'pretrained'} is undertrained; train longer or try another --resolution")
+    return mesh
+
+
+def _write_decoded(space, z, path, args):
+    """Decode ``z`` and write it as OBJ in canonical metres; returns the mesh."""
+    from ..fileio import write_obj
+
+    mesh = _decode(space, z, path, args)
     write_obj(path, mesh, header=f"wordrobe_lite decoded garment, canonical metres (model {args.model or 'pretrained'})")
     print(f"wrote {path} ({len(mesh.faces)} faces)")
+    return mesh
+
+
+def _preview(items, path, args) -> None:
+    """A labelled front/side picture of ``(label, mesh in canonical metres)`` items (skipped by --no-preview)."""
+    if args.no_preview:
+        return
+    from ..render import gallery
+
+    print(f"wrote {gallery(items, path, size=192, ncols=min(len(items), 6))}")
 
 
 def _write_latents(folder, z) -> None:
@@ -227,7 +253,18 @@ def _reconstruct(args) -> int:
     if out.suffix.lower() != ".obj":
         raise ValueError(f"--out must name an .obj file, got {out}")
     space = _space(args)
-    _write_decoded(space, space.encode(_load_mesh(args.mesh, args), seed=args.seed), out, args)
+    mesh, report = _load_mesh(args.mesh, args, with_report=True)
+    rec = _decode(space, space.encode(mesh, seed=args.seed), out, args)
+    from ..fileio import write_obj
+    from ..garments.io import from_canonical
+
+    # written in the input's own frame and units, so that it overlays the input mesh
+    back = rec.copy()
+    back.vertices = from_canonical(rec.vertices, report)
+    write_obj(out, back, header=f"wordrobe_lite reconstruction of {Path(args.mesh).name} in its own frame "
+                                f"({report['frame']}, {report['units']}; model {args.model or 'pretrained'})")
+    print(f"wrote {out} ({len(rec.faces)} faces, frame {report['frame']}, units {report['units']})")
+    _preview([("input", mesh), ("reconstruction", rec)], out.with_suffix(".png"), args)
     return 0
 
 
@@ -237,9 +274,9 @@ def _sample(args) -> int:
     space = _space(args)
     zs = space.sample(args.n, seed=args.seed, temperature=args.temperature)
     out = Path(args.out)
-    for j, z in enumerate(zs):
-        _write_decoded(space, z, out / f"sample_{j:03d}.obj", args)
+    items = [(f"sample {j}", _write_decoded(space, z, out / f"sample_{j:03d}.obj", args)) for j, z in enumerate(zs)]
     _write_latents(out, zs)
+    _preview(items, out / "preview.png", args)
     return 0
 
 
@@ -251,7 +288,8 @@ def _interpolate(args) -> int:
     zb = space.encode(_load_mesh(args.b, args), seed=args.seed)
     zs = space.interpolate(za, zb, args.steps)
     out = Path(args.out)
-    for j, z in enumerate(zs):
-        _write_decoded(space, z, out / f"step_{j:03d}.obj", args)
+    items = [(f"alpha {j / (len(zs) - 1):.2f}", _write_decoded(space, z, out / f"step_{j:03d}.obj", args))
+             for j, z in enumerate(zs)]
     _write_latents(out, zs)
+    _preview(items, out / "preview.png", args)
     return 0

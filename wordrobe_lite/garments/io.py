@@ -165,6 +165,16 @@ def infer_units(mesh) -> tuple[str, float]:
                      "in m, dm or cm; pass units='m'|'dm'|'cm' (--units) explicitly")
 
 
+def from_canonical(vertices, report: dict) -> np.ndarray:
+    """Map canonical-metre vertices back into the frame and units of an input aligned by `align_to_canonical`.
+
+    The inverse of ``v_canonical = v_in * report["scale"] + report["translation_m"]``; a reconstruction mapped
+    back this way overlays its input.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
+
+
 def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category: str | None = None):
     """Scale and move ``mesh`` into the canonical frame; returns ``(aligned copy, report dict)``.
 

@@ -46,7 +46,7 @@ def load_mesh(path):
 
 def obj_text(vertices, faces, uv, mtl_name: str = "garment.mtl", material: str = "garment") -> str:
     """Wavefront OBJ with one UV per vertex (``f v/vt``) referencing one material."""
-    lines = [f"# wordrobe_lite textured garment", f"mtllib {mtl_name}", f"usemtl {material}"]
+    lines = ["# wordrobe_lite textured garment", f"mtllib {mtl_name}", f"usemtl {material}"]
     lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in np.asarray(vertices, dtype=np.float64)]
     lines += [f"vt {u:.6f} {v:.6f}" for u, v in np.asarray(uv, dtype=np.float64)]
     lines += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in np.asarray(faces, dtype=np.int64) + 1]
