@@ -14,6 +14,8 @@ Variants (names as in the result files):
 * ``single_stage`` (the paper's Ours*): the same networks (encoder, coarse decoder + residual fine decoder) trained
   jointly in ONE stage directly on the fine ground truth (the loss on the fine output, with L_latent); no coarse
   ground truth, no freezing.  It gets all the epochs of the two stages of ``ours``.
+* ``no_latent_norm``: ``ours`` without the BatchNorm on the encoder's pooled code (``LatentConfig.latent_norm``, our
+  addition to DrapeNet's encoder, which every other variant and the shipped model use).
 * ``drapenet_like``: a DrapeNet-style autoencoder: encoder + a single decoder trained on the fine ground truth
   with L_dist + 0.3 L_grad and no L_latent, for all the epochs of ``ours``; decoded with that decoder.
 
@@ -32,7 +34,7 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours")
+VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours", "no_latent_norm")
 SPLITS = ("unseen", "seen")
 REPO = Path(__file__).resolve().parents[1]
 
@@ -45,6 +47,7 @@ def variant_config(name: str, base=None):
     total = base.epochs_coarse + base.epochs_fine
     changes = {
         "ours": {},
+        "no_latent_norm": {"latent_norm": False},
         "no_grad": {"lambda_grad": 0.0},
         "no_latent": {"lambda_latent": 0.0},
         "single_stage": {"single_stage": True, "epochs_coarse": total, "epochs_fine": 0},
@@ -210,6 +213,8 @@ DEFINITIONS = {
     "ours": "two stages: encoder + coarse decoder on the coarse GT (L_dist + 0.3 L_grad + 0.2 L_latent), then the "
             "residual fine decoder on the fine GT (L_dist + 0.3 L_grad), stage 1 frozen; decoded with the fine output.",
     "no_grad": "`ours` with lambda_grad = 0 in both stages.",
+    "no_latent_norm": "`ours` without the BatchNorm on the encoder's pooled code (`LatentConfig.latent_norm = "
+                      "False`): the paper's encoder.",
     "no_latent": "`ours` with lambda_latent = 0.",
     "single_stage": "Ours*: the same encoder + coarse + residual fine decoders trained jointly in one stage, the loss "
                     "(L_dist + 0.3 L_grad + 0.2 L_latent) on the fine output against the fine GT only; all epochs.",
@@ -223,6 +228,7 @@ CLAIMS = (
     ("ours", "single_stage", ("cd", "p2s"), "the two-stage (coarse-to-fine) training beats the single-stage Ours*"),
     ("ours", "no_latent", ("delta_area", "delta_vol"), "L_latent makes interpolation smoother"),
     ("ours", "no_grad", ("cd", "p2s"), "(our expectation; the paper ablates L_grad) L_grad helps the reconstruction"),
+    ("ours", "no_latent_norm", ("cd", "p2s"), "(our addition, not the paper's) normalising the code helps a short training"),
 )
 
 
@@ -242,7 +248,7 @@ def comparison(rows: list[dict]) -> list[str]:
                     continue
                 verdict = "agrees" if a[k] < b[k] else "disagrees"
                 parts.append(f"{k} {a[k]:.3g} vs {b[k]:.3g} ({verdict})")
-            out.append(f"* Paper: {text} (`{better}` < `{worse}`). Here, {split}: " + "; ".join(parts) + ".")
+            out.append(f"* Claim: {text} (`{better}` < `{worse}`). Here, {split}: " + "; ".join(parts) + ".")
     return out
 
 

@@ -5,6 +5,8 @@ import dataclasses
 import json
 import math
 
+import numpy as np
+
 import pytest
 import torch
 
@@ -226,3 +228,20 @@ def test_learning_rate_schedule_is_a_pure_function_of_the_step():
         _check_config(dataclasses.replace(cfg, lr_final=2.0))
     with pytest.raises(ValueError, match="bn_calibration_every"):
         _check_config(dataclasses.replace(cfg, bn_calibration_every=0))
+
+
+def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):
+    from wordrobe_lite.train import TrainSet
+
+    cfg = dataclasses.replace(TINY, queries_per_garment=100, query_mix=(0.1, 0.2, 0.2, 0.2, 0.3))
+    ts = TrainSet(data_dir, cfg)
+    assert ts.group_sizes == [300, 300, 300, 200, 200]   # fakes.DATA_CFG, in storage order
+    idx = ts._query_indices(np.random.default_rng(0), sum(ts.group_sizes))
+    edges = np.cumsum([0] + ts.group_sizes)
+    assert np.histogram(idx, edges)[0].tolist() == [10, 20, 20, 20, 30]
+    b = ts.batch([0, 1], "coarse", seed=0, epoch=0)
+    assert b["queries"].shape == (2, 100, 3)
+    uniform = b["udf"][:, 70:]                             # the uniform group comes last: mostly clipped
+    assert float((uniform >= 0.1 - 1e-6).float().mean()) > 0.5
+    with pytest.raises(ValueError, match="query_mix"):
+        TrainSet(data_dir, dataclasses.replace(cfg, query_mix=(0.5, 0.5)))

@@ -66,18 +66,24 @@ class LatentConfig:
     n_points: int = 1_024                        # encoder point cloud per garment (subsampled each step)
     k: int = 10                                  # neighbours of the static kNN graph (DrapeNet: 20)
     encoder_widths: tuple = (64, 64, 128, 256)   # EdgeConv widths (DGCNN)
+    latent_norm: bool = True                     # BatchNorm (no affine) on the pooled code (models.DGCNNEncoder);
+                                                 # needs batches of >= 6 garments (tiny() turns it off)
     decoder_width: int = 256                     # width of the residual CBN MLPs (DrapeNet: 512)
     decoder_blocks: int = 4                      # residual blocks per decoder (DrapeNet: 5)
     n_freqs: int = 10                            # NeRF positional-encoding frequencies (10 -> 63 dims)
     udf_clip: float = 0.1                        # UDF clip distance, network units
     batch_size: int = 8                          # garments per step (per process under torchrun)
     queries_per_garment: int = 1_024             # UDF queries drawn per garment per step
-    lr: float = 5e-4                             # AdamW learning rate (peak)
+    # shares of those queries drawn from each stored group (surface, Gaussian sigma 0.003 / 0.01 / 0.1,
+    # uniform); () draws uniformly over all stored queries.  More far-field queries than stored (25% vs
+    # 12.5% uniform) carve away the "mean garment" ghost surfaces a short training otherwise leaves.
+    query_mix: tuple = (0.15, 0.2, 0.2, 0.2, 0.25)
+    lr: float = 1e-3                             # AdamW learning rate (peak)
     lr_schedule: str = "cosine"                  # per step within each stage: "cosine" (to lr * lr_final) or "constant"
     lr_final: float = 0.05                       # final learning rate of the cosine schedule, as a fraction of lr
     weight_decay: float = 1e-4                   # AdamW weight decay
-    epochs_coarse: int = 250                     # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
-    epochs_fine: int = 80                        # stage 2: fine decoder (stage-1 weights frozen)
+    epochs_coarse: int = 200                     # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
+    epochs_fine: int = 60                        # stage 2: fine decoder (stage-1 weights frozen)
     lambda_dist: float = 1.0                     # WordRobe loss weights
     lambda_grad: float = 0.3
     lambda_latent: float = 0.2
@@ -93,30 +99,31 @@ class LatentConfig:
     @classmethod
     def tiny(cls) -> "LatentConfig":
         return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder_width=64, decoder_blocks=2,
-                   n_freqs=6, batch_size=4, queries_per_garment=512, lr=1e-3, epochs_coarse=2, epochs_fine=1,
-                   bn_calibration_every=1)
+                   n_freqs=6, batch_size=4, queries_per_garment=512, query_mix=(), lr=1e-3, epochs_coarse=2,
+                   epochs_fine=1, bn_calibration_every=1, latent_norm=False)
 
     @classmethod
     def default(cls) -> "LatentConfig":
-        # about 3300 steps on the default dataset (~77 training garments): ~65 min on one core of this CPU
-        # with --bf16 (bench/train.py); WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
+        # about 2300 steps on the default dataset (72 training garments, 9 steps per epoch): ~60 min on one core
+        # of this CPU with --bf16 (bench/train.py); WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
         return cls()
 
     @classmethod
     def paper(cls) -> "LatentConfig":
         # DrapeNet's sizes and WordRobe's 20 + 10 epochs; batch, queries and lr are our choices for one GPU
         return cls(n_points=20_000, k=20, decoder_width=512, decoder_blocks=5, batch_size=16,
-                   queries_per_garment=20_000, lr=1e-4, epochs_coarse=20, epochs_fine=10, bn_calibration_every=1)
+                   queries_per_garment=20_000, lr=1e-4, epochs_coarse=20, epochs_fine=10, bn_calibration_every=1,
+                   latent_norm=False)
 
     @classmethod
     def ablation(cls) -> "LatentConfig":
         """The reduced budget shared by every variant of the latent ablation (``experiments/latent_ablation.py``).
 
-        The ``default()`` architecture with half the queries and about a fifth of the steps (80 epochs, ~640 steps
-        on a 6-per-category dataset, so that five variants train one after the other on one CPU core in about
-        75 minutes with bf16); the variants change only the switches below and the loss weights.
+        The ``default()`` recipe with half the queries and about a sixth of the steps (55 epochs, ~440 steps on
+        a 6-per-category dataset, so that six variants train one after the other on one CPU core in about an
+        hour with bf16); the variants change only the switches below and the loss weights.
         """
-        return cls(queries_per_garment=512, epochs_coarse=60, epochs_fine=20, bf16=True)
+        return cls(queries_per_garment=512, epochs_coarse=40, epochs_fine=15, bf16=True)
 
     @classmethod
     def preset(cls, name: str) -> "LatentConfig":

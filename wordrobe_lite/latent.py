@@ -12,14 +12,14 @@ metres (`wordrobe_lite.garments.frame.from_network`).  Encoding samples the poin
 training (``config.n_points`` area-uniform surface points, seeded).
 
 The shipped default model (`LatentSpace.pretrained`, file ``wordrobe_lite/assets/latent_default.pt``: fp16
-weights, config, training-latent statistics, no optimizer state) was made with::
+weights, config, training-latent statistics, no optimizer state) is made by one script, seed 0::
 
-    wordrobe data make --out data/abl6 --per-category 6 --seed 0
-    wordrobe train latent --data data/abl6 --out runs/latent_default --preset default --seed 0 --epochs 20 10 --threads 1
-    python -c "from wordrobe_lite.latent import export_asset; export_asset('runs/latent_default')"
+    bash experiments/train_default_model.sh
 
-(the default preset's 40 + 20 epochs cut to WordRobe's 20 + 10 to fit a CPU budget; measured numbers in
-``results/latent_ablation.md``; the dataset is the default DataConfig preset with 6 garments per category).
+which runs ``wordrobe data make --out data/default --per-category 8 --seed 0``, ``wordrobe train latent --data
+data/default --out runs/latent_default --preset default --seed 0 --bf16 --threads 1``, `export_asset` and the
+evaluation committed as ``results/latent_default_{unseen,seen}.json`` (summarised in
+``results/latent_ablation.md``).
 """
 from __future__ import annotations
 

@@ -137,12 +137,18 @@ class EdgeConv(nn.Module):
 class DGCNNEncoder(nn.Module):
     """Point cloud ``(B, N, 3)`` -> latent ``(B, latent_dim)`` (DrapeNet's DGCNN with a static graph)."""
 
-    def __init__(self, latent_dim: int = 32, k: int = 20, widths: tuple = (64, 64, 128, 256)):
+    def __init__(self, latent_dim: int = 32, k: int = 20, widths: tuple = (64, 64, 128, 256),
+                 latent_norm: bool = False):
         super().__init__()
         self.k = int(k)
         dims = (3,) + tuple(int(w) for w in widths)
         self.convs = nn.ModuleList(EdgeConv(a, b) for a, b in zip(dims[:-1], dims[1:]))
         self.to_latent = nn.Linear(sum(dims[1:]), latent_dim)
+        # Optional BatchNorm (no affine) on the pooled code.  The max pool leaves a large common offset and a
+        # small spread between garments (std ~0.3 per dimension here); normalised codes let the CBN decoders
+        # tell garments apart much sooner (a short CPU training otherwise decodes the "mean garment").  Not
+        # in DrapeNet; L_latent then mainly decorrelates the dimensions.
+        self.latent_norm = nn.BatchNorm1d(latent_dim, affine=False) if latent_norm else None
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         idx = knn(points, self.k)  # static graph: built once on xyz, shared by all layers
@@ -150,7 +156,10 @@ class DGCNNEncoder(nn.Module):
         for conv in self.convs:
             x = conv(x, idx)
             feats.append(x)
-        return self.to_latent(torch.cat(feats, dim=-1)).amax(dim=1)
+        z = self.to_latent(torch.cat(feats, dim=-1)).amax(dim=1)
+        if self.latent_norm is not None and (z.shape[0] > 1 or not self.training):
+            z = self.latent_norm(z.float())
+        return z
 
 
 class PositionalEncoding(nn.Module):
@@ -249,10 +258,11 @@ class GarmentUDF(nn.Module):
     """
 
     def __init__(self, latent_dim: int = 32, k: int = 20, encoder_widths: tuple = (64, 64, 128, 256),
-                 decoder_width: int = 512, decoder_blocks: int = 5, n_freqs: int = 10, udf_clip: float = 0.1):
+                 decoder_width: int = 512, decoder_blocks: int = 5, n_freqs: int = 10, udf_clip: float = 0.1,
+                 latent_norm: bool = False):
         super().__init__()
         self.latent_dim, self.udf_clip = int(latent_dim), float(udf_clip)
-        self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths)
+        self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths, latent_norm)
         self.coarse = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs)
         self.fine = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs, zero_output=True)
 
@@ -260,7 +270,7 @@ class GarmentUDF(nn.Module):
     def from_config(cls, config) -> "GarmentUDF":
         """Build from a `wordrobe_lite.config.LatentConfig`."""
         return cls(config.latent_dim, config.k, tuple(config.encoder_widths), config.decoder_width,
-                   config.decoder_blocks, config.n_freqs, config.udf_clip)
+                   config.decoder_blocks, config.n_freqs, config.udf_clip, bool(getattr(config, "latent_norm", False)))
 
     def encode(self, points: torch.Tensor) -> torch.Tensor:
         """Point clouds ``(B, N, 3)`` in network units -> latents ``(B, latent_dim)``."""

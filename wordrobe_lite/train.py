@@ -74,6 +74,11 @@ def config_to_dict(config: LatentConfig) -> dict:
 
 def config_from_dict(d: dict) -> LatentConfig:
     """Inverse of `config_to_dict` (unknown keys raise, so a newer checkpoint is not misread silently)."""
+    d = dict(d)
+    # fields added later, with the value that reproduces what older checkpoints trained
+    for name, old in (("latent_norm", False), ("query_mix", []), ("lr_schedule", "constant"),
+                      ("bn_calibration_every", 1)):
+        d.setdefault(name, old)
     names = {f.name for f in dataclasses.fields(LatentConfig)}
     unknown = sorted(set(d) - names)
     if unknown:
@@ -95,6 +100,9 @@ def _check_config(config: LatentConfig) -> None:
         raise ValueError(f"LatentConfig.lr_final is a fraction of lr in [0, 1], got {config.lr_final}")
     if int(config.bn_calibration_every) < 1:
         raise ValueError(f"LatentConfig.bn_calibration_every must be >= 1, got {config.bn_calibration_every}")
+    if config.latent_norm and config.batch_size < 6:
+        raise ValueError(f"LatentConfig.latent_norm normalises each batch of codes, which needs batch_size >= 6 "
+                         f"(got {config.batch_size}); raise batch_size or set latent_norm=False")
     if config.k > config.n_points:
         raise ValueError(f"LatentConfig.k = {config.k} exceeds n_points = {config.n_points}")
     if config.stage1_target not in STAGES:
@@ -130,6 +138,13 @@ class TrainSet:
                              f"{config.split!r}; build a dataset with seen categories (`wordrobe data make`)")
         self.ids = [e["id"] for e in self.entries]
         self.config = config
+        dc = self.dataset.config
+        #: stored queries per group, in storage order: surface, one per Gaussian sigma, uniform (udf.py)
+        self.group_sizes = [int(dc.n_surface), *(int(c) for c in dc.n_near), int(dc.n_uniform)]
+        if config.query_mix and (len(config.query_mix) != len(self.group_sizes) or min(config.query_mix) < 0
+                                 or not math.isclose(sum(config.query_mix), 1.0, abs_tol=1e-6)):
+            raise ValueError(f"LatentConfig.query_mix needs {len(self.group_sizes)} non-negative shares summing to 1 "
+                             f"(surface, each Gaussian sigma, uniform), got {config.query_mix}")
         targets = sorted({stage_target(config, s) for s in stages})
         keys = ["points"] + [f"{t}_{a}" for t in targets for a in ("queries", "udf", "grad")]
         self.arrays = []
@@ -147,6 +162,21 @@ class TrainSet:
     def __len__(self) -> int:
         return len(self.entries)
 
+    def _query_indices(self, rng, n_stored: int) -> np.ndarray:
+        """Indices of one garment's ``queries_per_garment`` queries: stratified by ``config.query_mix``."""
+        cfg, total = self.config, int(self.config.queries_per_garment)
+        if not cfg.query_mix:
+            return rng.choice(n_stored, total, replace=n_stored < total)
+        sizes = self.group_sizes
+        if sum(sizes) != n_stored:
+            raise ValueError(f"{self.dataset.root}: a garment stores {n_stored} queries but the dataset config says "
+                             f"{sum(sizes)}; rebuild the dataset or train with query_mix=()")
+        counts = np.floor(np.asarray(cfg.query_mix, dtype=np.float64) * total).astype(int)
+        counts[np.argmax(cfg.query_mix)] += total - counts.sum()  # exactly ``total`` queries
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        out = [s + rng.choice(n, c, replace=n < c) for s, n, c in zip(starts, sizes, counts) if c > 0]
+        return np.concatenate(out)
+
     def batch(self, indices, stage: str, seed: int, epoch: int, salt: int = 0) -> dict:
         """Stacked torch tensors for garments ``indices``: points (B,N,3), queries (B,Q,3), udf (B,Q), grad."""
         import torch
@@ -160,7 +190,7 @@ class TrainSet:
             p = a["points"]
             pts.append(p[rng.choice(len(p), cfg.n_points, replace=False)])
             q = a[f"{target}_queries"]
-            sel = rng.choice(len(q), cfg.queries_per_garment, replace=len(q) < cfg.queries_per_garment)
+            sel = self._query_indices(rng, len(q))
             qs.append(q[sel])
             us.append(a[f"{target}_udf"][sel])
             gs.append(a[f"{target}_grad"][sel])
