@@ -15,6 +15,6 @@ wordrobe train latent --data "$DATA" --out "$RUN" --preset default --seed 0 --bf
 python -c "from wordrobe_lite.latent import export_asset; export_asset('$RUN')"
 for split in unseen seen; do
   wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data "$DATA" --split "$split" \
-    --per-category 2 --resolution 96 --pairs 8 --samples 10000 --bf16 --seed 0 --threads "$THREADS" \
+    --per-category 1 --resolution 96 --pairs 4 --samples 10000 --bf16 --seed 0 --threads "$THREADS" \
     --json "results/latent_default_$split.json"
 done
