@@ -114,9 +114,11 @@ def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
     return rows
 
 
-def _command(args, name: str) -> str:
+def _command(args, name: str | None = None) -> str:
+    """The runner's command line for ``args`` (one variant, or all when ``name`` is None)."""
+    variants = [] if name is None else ["--variants", name]
     return shlex.join(["python", "experiments/latent_ablation.py", "--data", str(args.data), "--out", str(args.out),
-                       "--variants", name, "--seed", str(args.seed), "--resolution", str(args.resolution),
+                       *variants, "--seed", str(args.seed), "--resolution", str(args.resolution),
                        "--eval-per-category", str(args.eval_per_category), "--pairs", str(args.pairs),
                        "--method", args.method] + (["--bf16"] if args.bf16 else []))
 
@@ -181,10 +183,7 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
                      f"{t.get('eval_seen_s', 0):.0f} |")
     lines += ["", "## Commands", "", "```",
               f"wordrobe data make --out {args.data} --per-category {per_cat} --seed 0",
-              shlex.join(["python", "experiments/latent_ablation.py", "--data", str(args.data), "--out",
-                          str(args.out), "--seed", str(args.seed), "--resolution", str(args.resolution),
-                          "--eval-per-category", str(args.eval_per_category), "--pairs", str(args.pairs),
-                          "--method", args.method] + (["--bf16"] if args.bf16 else [])),
+              _command(args),
               "```", "", "Each row of the JSON also holds the command that reproduces that variant alone.", ""]
     shipped = {sp: args.results / f"latent_default_{sp}.json" for sp in SPLITS}
     if all(f.is_file() for f in shipped.values()):
