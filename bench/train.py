@@ -85,7 +85,8 @@ def decoder_flops_per_query(config) -> float:
     return 2.0 * (pe * w + 2 * config.decoder_blocks * w * w + w)
 
 
-def decoder_throughput(config, n_queries: int, bf16: bool, repeats: int = 5) -> float:
+def decoder_throughput(config, n_queries: int, bf16: bool, repeats: int = 5, chunk: int | None = None) -> float:
+    """Queries per second of the coarse decoder on ``n_queries`` points, ``chunk`` points per call (None: one)."""
     import torch
 
     from wordrobe_lite.models import GarmentUDF
@@ -94,10 +95,12 @@ def decoder_throughput(config, n_queries: int, bf16: bool, repeats: int = 5) -> 
     model = GarmentUDF.from_config(config).eval()
     z = torch.randn(1, config.latent_dim)
     q = torch.rand(1, n_queries, 3) * 2 - 1
+    step = chunk or n_queries
 
     def run():
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            model.coarse(q, z)
+            for s in range(0, n_queries, step):
+                model.coarse(q[:, s : s + step], z)
 
     return n_queries / _best(run, repeats)
 
@@ -106,6 +109,7 @@ def main(argv=None) -> None:
     import torch
 
     from wordrobe_lite.config import LatentConfig
+    from wordrobe_lite.latent import DECODE_CHUNK
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
@@ -138,6 +142,9 @@ def main(argv=None) -> None:
             print(f"  decoder eval {key}: {rates[key] / 1e3:.0f} k queries/s = {gf:.1f} GFLOP/s "
                   f"({100 * gf / peak[key]:.0f}% of {key} matmul)")
         print(f"  decoder bf16 / fp32 speed-up: {rates['bf16'] / rates['fp32']:.2f}")
+        chunked = decoder_throughput(cfg, args.queries, False, chunk=DECODE_CHUNK)
+        print(f"  decoder eval fp32 in chunks of {DECODE_CHUNK} (LatentSpace decoding): {chunked / 1e3:.0f} k queries/s, "
+              f"{chunked / rates['fp32']:.2f}x one call of {args.queries}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,8 @@ Variants (names as in the result files):
 * ``single_stage`` (the paper's Ours*): the same networks (encoder, coarse decoder + residual fine decoder) trained
   jointly in ONE stage directly on the fine ground truth (the loss on the fine output, with L_latent); no coarse
   ground truth, no freezing.  It gets all the epochs of the two stages of ``ours``.
+* ``ours_unbiased``: ``ours`` with L_latent estimated without small-batch bias (``latent_estimator =
+  "unbiased"``, the package's default and the shipped model's; ``losses.latent_loss``), trained in fp32.
 * ``no_latent_norm``: ``ours`` without the BatchNorm on the encoder's pooled code (``LatentConfig.latent_norm``, our
   addition to DrapeNet's encoder, which every other variant and the shipped model use).
 * ``drapenet_like``: a DrapeNet-style autoencoder: encoder + a single decoder trained on the fine ground truth
@@ -34,7 +36,7 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours", "no_latent_norm")
+VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours", "ours_unbiased", "no_latent_norm")
 SPLITS = ("unseen", "seen")
 REPO = Path(__file__).resolve().parents[1]
 
@@ -48,6 +50,8 @@ def variant_config(name: str, base=None):
     changes = {
         "ours": {},
         "no_latent_norm": {"latent_norm": False},
+        # the package's default L_latent; fp32 because it was trained on a CPU without bf16 units (precision only)
+        "ours_unbiased": {"latent_estimator": "unbiased", "bf16": False},
         "no_grad": {"lambda_grad": 0.0},
         "no_latent": {"lambda_latent": 0.0},
         "single_stage": {"single_stage": True, "epochs_coarse": total, "epochs_fine": 0},
@@ -141,13 +145,15 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
              "linear blend of their area / hole-filled volume). Lower is better everywhere.", ""]
     for split in SPLITS:
         title = "Unseen categories" if split == "unseen" else "Seen categories (held-out test garments)"
-        lines += [f"## {title}", "", "| variant | CD x1e4 | P2S x1e2 | Delta-area % | Delta-vol % | garments (empty) |",
-                  "|---|---:|---:|---:|---:|---:|"]
+        lines += [f"## {title}", "", "| variant | CD x1e4 | P2S x1e2 | Delta-area % | Delta-vol % | garments (empty) "
+                  "| precision (train / decode) |", "|---|---:|---:|---:|---:|---:|---|"]
         for r in rows:
             if r["split"] == split:
+                train_prec = "bf16" if variant_config(r["variant"]).bf16 else "fp32"
+                decode_prec = "bf16" if "--bf16" in r["command"].split() else "fp32"
                 lines.append(f"| {r['variant']} | {_fmt(r['cd'], 1e4)} | {_fmt(r['p2s'], 1e2, 3)} | "
                              f"{_fmt(r['delta_area'], 100)} | {_fmt(r['delta_vol'], 100)} | "
-                             f"{r['n_garments']} ({r['n_empty']}) |")
+                             f"{r['n_garments']} ({r['n_empty']}) | {train_prec} / {decode_prec} |")
         lines.append("")
     lines += ["## How our ordering compares with the paper's", ""]
     lines += comparison(rows)
@@ -164,23 +170,26 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
               f"* Training: `LatentConfig.ablation()` = the `default()` architecture (latent {base.latent_dim}, "
               f"decoders {base.decoder_blocks} x {base.decoder_width}, k = {base.k}, {base.n_points} encoder points, "
               f"batch {base.batch_size}, AdamW lr {base.lr} with a cosine decay to {base.lr_final:g} x lr in each "
-              f"stage) with {base.queries_per_garment} queries per garment, bf16 autocast and "
+              f"stage) with {base.queries_per_garment} queries per garment, "
+              f"{'bf16 autocast' if base.bf16 else 'fp32'}, L_latent by the {base.latent_estimator!r} formula and "
               f"{base.epochs_coarse} + {base.epochs_fine} epochs (the default preset: {default.queries_per_garment} "
               f"queries, {default.epochs_coarse} + {default.epochs_fine} epochs; the paper 20 + 10 epochs on "
               "~25x more garments); single-stage variants train "
               f"{base.epochs_coarse + base.epochs_fine} epochs in their one stage. Seed {args.seed}.",
               f"* Evaluation: method `{args.method}` (" + ("NDF-style projected points, see the discussion"
               if args.method == "points" else f"MeshUDF meshes at resolution {args.resolution}") +
-              f"{', bf16 decoding' if args.bf16 else ''}), at most {args.eval_per_category} garment(s) per category (the first by id), {args.samples} "
+              f"; decoding precision per row in the tables), at most {args.eval_per_category} garment(s) per "
+              f"category (the first by id), {args.samples} "
               f"surface samples per garment, {args.pairs} random interpolation pairs per split.",
               "* Hardware: 2 shared CPU cores, 1 torch thread per process (another training ran at the same time, "
-              "so wall times are only indicative).", "",
+              "so wall times are only indicative); rows trained in bf16 ran on a CPU with bf16 matrix units, the "
+              "fp32 rows on a 2 GHz Xeon without them (where bf16 is about 2x slower than fp32).", "",
               "| variant | train (s) | eval unseen (s) | eval seen (s) |",
               "|---|---:|---:|---:|"]
     for v in dict.fromkeys(r["variant"] for r in rows):
         t = timings.get(v, {})
-        lines.append(f"| {v} | {t.get('train_s', 0):.0f} | {t.get('eval_unseen_s', 0):.0f} | "
-                     f"{t.get('eval_seen_s', 0):.0f} |")
+        cells = [f"{t[k]:.0f}" if k in t else "n/a" for k in ("train_s", "eval_unseen_s", "eval_seen_s")]
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
     lines += ["", "## Commands", "", "```",
               f"wordrobe data make --out {args.data} --per-category {per_cat} --seed 0",
               _command(args),
@@ -189,18 +198,25 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
     if all(f.is_file() for f in shipped.values()):
         lines += ["## Shipped model (`LatentSpace.pretrained()`, `wordrobe_lite/assets/latent_default.pt`)", "",
                   f"The `default()` preset at its full budget ({default.epochs_coarse} + {default.epochs_fine} "
-                  f"epochs, {default.queries_per_garment} queries per garment, bf16) on the default dataset "
-                  "(`data/default`: 8 garments per category), seed 0, fp16 weights; made and evaluated by "
+                  f"epochs, {default.queries_per_garment} queries per garment, "
+                  f"{'bf16' if default.bf16 else 'fp32'}) on the shipped model's dataset "
+                  "(`data/default32`: the default DataConfig with 32 garments per category, 312 of them training), "
+                  "seed 0, fp16 weights; made and evaluated by "
                   "`bash experiments/train_default_model.sh`. Its test garments are other garments than the "
                   "table's (another dataset), so compare orders of magnitude, not digits.",
-                  "", "| split | CD x1e4 | P2S x1e2 | Delta-area % | Delta-vol % | garments (empty) | evaluation |",
-                  "|---|---:|---:|---:|---:|---:|---|"]
+                  "The mean-garment columns score the decoded mean training code against the same garments: the "
+                  "baseline a reconstruction has to beat.",
+                  "", "| split | CD x1e4 | P2S x1e2 | mean garment CD x1e4 | mean garment P2S x1e2 | Delta-area % "
+                  "| Delta-vol % | garments (empty) | evaluation |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
         for sp, f in shipped.items():
             res = fileio.read_json(f)
             o, it = res["overall"], res["interpolation"]
             how = (f"{res['method']}" + (f" @ {res['resolution']}" if res.get("resolution") else "") +
                    f", {res['n_samples']} samples, {it['n_pairs']} pairs")
-            lines.append(f"| {sp} | {_fmt(o['cd'], 1e4)} | {_fmt(o['p2s'], 1e2, 3)} | {_fmt(it['delta_area'], 100)} | "
+            mg = res.get("mean_garment") or {}
+            lines.append(f"| {sp} | {_fmt(o['cd'], 1e4)} | {_fmt(o['p2s'], 1e2, 3)} | {_fmt(mg.get('cd'), 1e4)} | "
+                         f"{_fmt(mg.get('p2s'), 1e2, 3)} | {_fmt(it['delta_area'], 100)} | "
                          f"{_fmt(it['delta_vol'], 100)} | {o['n']} ({o['n_empty']}) | {how} |")
         lines += [""]
     if args.notes and Path(args.notes).is_file():
@@ -209,12 +225,16 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
 
 
 DEFINITIONS = {
-    "ours": "two stages: encoder + coarse decoder on the coarse GT (L_dist + 0.3 L_grad + 0.2 L_latent), then the "
+    "ours": "two stages: encoder + coarse decoder on the coarse GT (L_dist + 0.3 L_grad + 0.2 L_latent, the paper's "
+            "batch formula ||cov(Z) - I||^2), then the "
             "residual fine decoder on the fine GT (L_dist + 0.3 L_grad), stage 1 frozen; decoded with the fine output.",
     "no_grad": "`ours` with lambda_grad = 0 in both stages.",
     "no_latent_norm": "`ours` without the BatchNorm on the encoder's pooled code (`LatentConfig.latent_norm = "
                       "False`): the paper's encoder.",
     "no_latent": "`ours` with lambda_latent = 0.",
+    "ours_unbiased": "`ours` with L_latent = an unbiased estimate of the population ||cov(Z) - I||^2 "
+                     "(`LatentConfig.latent_estimator = \"unbiased\"`, the package default) instead of the "
+                     "batch's ||cov - I||^2; trained in fp32 (no bf16 units on that CPU).",
     "single_stage": "Ours*: the same encoder + coarse + residual fine decoders trained jointly in one stage, the loss "
                     "(L_dist + 0.3 L_grad + 0.2 L_latent) on the fine output against the fine GT only; all epochs.",
     "drapenet_like": "encoder + one decoder trained directly on the fine GT with L_dist + 0.3 L_grad, no L_latent, "
@@ -228,6 +248,7 @@ CLAIMS = (
     ("ours", "no_latent", ("delta_area", "delta_vol"), "L_latent makes interpolation smoother"),
     ("ours", "no_grad", ("cd", "p2s"), "(our expectation; the paper ablates L_grad) L_grad helps the reconstruction"),
     ("ours", "no_latent_norm", ("cd", "p2s"), "(our addition, not the paper's) normalising the code helps a short training"),
+    ("ours_unbiased", "ours", ("cd", "p2s"), "(our addition) the unbiased L_latent estimate helps small batches"),
 )
 
 

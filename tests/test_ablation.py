@@ -21,7 +21,7 @@ def ablation():
 def test_variants_differ_only_in_their_switch_and_share_the_budget(ablation):
     ours = dataclasses.asdict(ablation.variant_config("ours"))
     expected = {"ours": set(), "no_grad": {"lambda_grad"}, "no_latent": {"lambda_latent"},
-                "no_latent_norm": {"latent_norm"},
+                "no_latent_norm": {"latent_norm"}, "ours_unbiased": {"latent_estimator", "bf16"},
                 "single_stage": {"single_stage", "epochs_coarse", "epochs_fine"},
                 "drapenet_like": {"stage1_target", "lambda_latent", "epochs_coarse", "epochs_fine"}}
     assert set(expected) == set(ablation.VARIANTS) == set(ablation.DEFINITIONS)

@@ -112,3 +112,21 @@ def test_interpolate_ends_at_the_reconstructions_and_sample_writes_garments(trai
                                                                   "sample_001.obj"]
     assert main(["sample", "--n", "0", "--out", str(tmp_path / "t"), "--model", str(run)]) == 2
     assert main(["sample", "--out", str(tmp_path / "t"), "--model", str(tmp_path / "norun")]) == 2
+
+
+def test_decoding_in_chunks_gives_the_one_call_udf(trained):
+    import torch
+
+    from wordrobe_lite import latent
+    from wordrobe_lite.latent import LatentSpace
+    from wordrobe_lite.models import logits_to_udf
+
+    space = LatentSpace.load(trained[1])
+    z = space.latent_mean
+    q = np.random.default_rng(0).uniform(-1, 1, (2 * latent.DECODE_CHUNK + 17, 3)).astype(np.float32)
+    with torch.no_grad():
+        ref = logits_to_udf(space.model.logits(torch.as_tensor(z[None], dtype=torch.float32),
+                                               torch.as_tensor(q[None]), space.level)[0], space.model.udf_clip)
+        got = space.udf_function(z)(q)
+        assert len(space.udf_function(z)(q[:0])) == 0
+    torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-6)

@@ -95,6 +95,12 @@ def test_evaluate_numbers_schema_and_determinism(trained):
     assert row["cd"] < 0.5 * chamfer_distance(_network(other), _network(gt), n=4000)
     assert row["p2s"] < 0.05  # network units: a tight fit of a ~1-unit garment
 
+    # the mean-garment baseline: the decoded mean training code against the same garments and samples
+    mean_mesh = space.decode(space.latent_mean, resolution=32)
+    g0 = res["garments"][0]
+    assert g0["mean_cd"] == pytest.approx(chamfer_distance(_network(mean_mesh), _network(gt), n=4000, seed=3))
+    assert res["mean_garment"]["p2s"] == pytest.approx(np.mean([g["mean_p2s"] for g in res["garments"]]))
+
     # bf16 decoding is recorded and measures nearly the same surfaces
     fast = evaluate_latent(run, data, **dict(kw, bf16=True))
     assert fast["bf16"] is True and res["bf16"] is False
@@ -134,7 +140,7 @@ def test_evaluate_cli_writes_json(trained, tmp_path, capsys):
             "--pairs", "0", "--samples", "4000", "--seed", "1", "--json", str(out), "--no-progress"]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "skirt_2_panels" in printed and "overall" in printed
+    assert "skirt_2_panels" in printed and "overall" in printed and "mean garment (baseline)" in printed
     saved = json.loads(out.read_text())
     assert saved == evaluate_latent(run, data, split="seen", resolution=32, n_pairs=0, n_samples=4000, seed=1,
                                     progress=False)

@@ -1,7 +1,7 @@
 """The shipped default latent space (``wordrobe_lite/assets/latent_default.pt``): loads, is small, reconstructs
 freshly generated garments of UNSEEN categories at the level measured in the committed results (MeshUDF meshes),
-and is the CLI default.  (It does not yet beat the decoded mean garment on fresh garments: see
-results/latent_ablation.md; a "beats the mean garment" test belongs here once a longer training does.)"""
+reconstructs fresh garments of the seen categories better than its decoded mean garment (so the codes carry the
+garment, not just "a garment"), and is the CLI default."""
 from __future__ import annotations
 
 import json
@@ -16,12 +16,17 @@ pytestmark = pytest.mark.skipif(not DEFAULT_ASSET.is_file(),
                                 reason=f"the shipped model {DEFAULT_ASSET} is absent (source checkout without it)")
 
 #: The committed evaluation of the shipped model (experiments/train_default_model.sh): mean P2S (network units)
-#: on the unseen-category test garments of data/default, MeshUDF meshes.  The test allows 1.5 times that on two
+#: on the unseen-category test garments of data/default32, MeshUDF meshes.  The test allows 1.5 times that on two
 #: fresh garments decoded at a lower resolution.
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "latent_default_unseen.json"
 RESOLUTION = 64
+#: Reconstructions must beat the decoded mean garment by this factor in mean P2S (measured: see below).
+MEAN_GARMENT_RATIO = 0.8
 #: Fresh garments: categories the model never saw in training, seeds unlike the dataset's (31-bit hashes).
 FRESH = (("tee_hood", 900_001), ("dress", 900_002))
+#: Fresh garments of categories it trained on (new garments, not its training garments).
+FRESH_SEEN = (("tee", 900_003), ("pants_straight_sides", 900_004), ("skirt_4_panels", 900_005),
+              ("dress_sleeveless", 900_006))
 
 
 def measured_unseen_p2s() -> float:
@@ -42,25 +47,29 @@ def test_pretrained_loads_small_and_complete(space):
 
     assert DEFAULT_ASSET.stat().st_size < 8 * 2**20  # a few MB inside the package
     assert space.level == "fine"
-    # the documented command: the default preset (with --bf16)
-    assert space.config == LatentConfig(bf16=True)
+    # the documented command: the default preset
+    assert space.config == LatentConfig()
     d = space.config.latent_dim
     assert space.latent_mean.shape == (d,) and space.latent_cov.shape == (d, d)
     assert np.all(np.linalg.eigvalsh(space.latent_cov) > -1e-6) and np.trace(space.latent_cov) > 0
     assert not space.model.training
 
 
-def _fresh_p2s(space, garments):
-    from wordrobe_lite.evaluate import reconstruction_errors
+def _fresh_p2s(space, garments, baseline=None):
+    """P2S of each fresh garment's reconstruction (and of ``baseline``, a decoded mesh, against the garment)."""
+    from wordrobe_lite.evaluate import _network, reconstruction_errors
     from wordrobe_lite.garments import generate
+    from wordrobe_lite.metrics import point_to_surface
 
-    p2s = []
+    p2s, base = [], []
     for cat, seed in garments:
-        row, _, _ = reconstruction_errors(space, generate(cat, seed).mesh, resolution=RESOLUTION, seed=0,
-                                          n_samples=5000)
+        gt = generate(cat, seed).mesh
+        row, _, _ = reconstruction_errors(space, gt, resolution=RESOLUTION, seed=0, n_samples=5000)
         assert row["faces"] > 100  # the decoded surface is not empty
         p2s.append(row["p2s"])
-    return p2s
+        if baseline is not None:
+            base.append(point_to_surface(_network(baseline), _network(gt), n=5000, seed=0))
+    return (p2s, base) if baseline is not None else p2s
 
 
 def test_pretrained_reconstructs_fresh_unseen_garments_at_the_measured_level(space):
@@ -70,6 +79,15 @@ def test_pretrained_reconstructs_fresh_unseen_garments_at_the_measured_level(spa
     limit = 1.5 * measured_unseen_p2s()
     p2s = _fresh_p2s(space, FRESH)
     assert np.mean(p2s) < limit, (p2s, limit)
+
+
+def test_pretrained_beats_its_mean_garment_on_fresh_seen_category_garments(space):
+    from wordrobe_lite.garments import UNSEEN
+
+    assert not any(cat in UNSEEN for cat, _ in FRESH_SEEN)
+    mean_garment = space.decode(space.latent_mean, resolution=RESOLUTION)
+    p2s, base = _fresh_p2s(space, FRESH_SEEN, baseline=mean_garment)
+    assert np.mean(p2s) < MEAN_GARMENT_RATIO * np.mean(base), (p2s, base)
 
 
 def test_cli_defaults_to_the_pretrained_model():

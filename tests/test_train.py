@@ -64,6 +64,37 @@ def test_latent_loss_hand_computed():
     assert latent_loss(z[:1]).item() == 0.0
 
 
+def test_unbiased_latent_loss_is_the_four_index_u_statistic():
+    # tr(Sigma^2) is the mean over distinct a, b, c, d of ((z_a - z_b) . (z_c - z_d))^2 / 4
+    import itertools
+
+    z = torch.randn(6, 5, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    quads = [(z[a] - z[b]) @ (z[c] - z[d]) for a, b, c, d in itertools.permutations(range(6), 4)]
+    tr_sigma2 = torch.stack(quads).pow(2).mean() / 4
+    cov = torch.cov(z.t())
+    expected = tr_sigma2 - 2 * torch.trace(cov) + 5
+    assert latent_loss(z, "unbiased").item() == pytest.approx(expected.item(), rel=1e-4)
+    with pytest.raises(ValueError, match="at least 4"):
+        latent_loss(z[:3], "unbiased")
+    with pytest.raises(ValueError, match="'batch' or 'unbiased'"):
+        latent_loss(z, "population")
+
+
+def test_unbiased_latent_loss_does_not_reward_shrinking_small_batches():
+    # batches of 8 codes in 32 dimensions from N(0, s^2 I): the population loss 32 (s^2 - 1)^2 is smallest at
+    # s = 1; the paper's batch formula, averaged over batches, prefers codes shrunk towards their mean
+    g = torch.Generator().manual_seed(1)
+
+    def mean_loss(scale, estimator):
+        return float(np.mean([latent_loss(scale * torch.randn(8, 32, generator=g), estimator).item()
+                              for _ in range(400)]))
+
+    assert mean_loss(0.5, "batch") < mean_loss(1.0, "batch")
+    assert mean_loss(1.0, "unbiased") < mean_loss(0.5, "unbiased")
+    assert mean_loss(1.0, "unbiased") == pytest.approx(0.0, abs=8.0)          # an unbiased estimate of 0
+    assert mean_loss(0.5, "unbiased") == pytest.approx(32 * 0.75 ** 2, abs=3.0)
+
+
 # ----------------------------------------------------------------------------------------------- training
 def test_two_stage_training_writes_run_and_learns(data_dir, tmp_path):
     from wordrobe_lite.train import read_checkpoint, train_latent
@@ -180,7 +211,7 @@ def _ddp_worker(rank: int, world: int, port: int, data_dir: str, out: str, resul
     torch.set_num_threads(1)
     from wordrobe_lite.train import train_latent
 
-    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, batch_size=2)
+    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, batch_size=2, latent_estimator="batch")
     model = train_latent(data_dir, out, cfg, seed=0, progress=False)
     torch.save(model.state_dict(), os.path.join(result_dir, f"rank{rank}.pt"))
 

@@ -82,11 +82,15 @@ class LatentConfig:
     lr_schedule: str = "cosine"                  # per step within each stage: "cosine" (to lr * lr_final) or "constant"
     lr_final: float = 0.05                       # final learning rate of the cosine schedule, as a fraction of lr
     weight_decay: float = 1e-4                   # AdamW weight decay
-    epochs_coarse: int = 200                     # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
-    epochs_fine: int = 60                        # stage 2: fine decoder (stage-1 weights frozen)
+    epochs_coarse: int = 40                      # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
+    epochs_fine: int = 8                         # stage 2: fine decoder (stage-1 weights frozen)
     lambda_dist: float = 1.0                     # WordRobe loss weights
     lambda_grad: float = 0.3
     lambda_latent: float = 0.2
+    # how L_latent estimates ||cov(Z) - I||^2 from a batch (losses.latent_loss): "batch" (the paper's formula;
+    # biased towards shrinking codes when batch_size - 1 < latent_dim) or "unbiased" (the population value;
+    # needs batch_size >= 4; measured no better in results/latent_ablation.md, so not the default)
+    latent_estimator: str = "batch"
     bn_calibration: bool = True                  # re-estimate BatchNorm statistics on the train set ("precise BN")
     bn_calibration_every: int = 10               # ... every this many epochs and at the end of each stage
     group: str = "seen"                          # which garments train the latent space
@@ -104,8 +108,9 @@ class LatentConfig:
 
     @classmethod
     def default(cls) -> "LatentConfig":
-        # about 2300 steps on the default dataset (72 training garments, 9 steps per epoch): ~60 min on one core
-        # of this CPU with --bf16 (bench/train.py); WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
+        # about 1560 + 310 steps on the shipped model's dataset (32 garments per category: 312 training garments,
+        # 39 steps per epoch): ~90 min on one core of a 2 GHz Xeon without bf16 hardware, fp32 (bench/train.py);
+        # WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
         return cls()
 
     @classmethod
@@ -119,11 +124,13 @@ class LatentConfig:
     def ablation(cls) -> "LatentConfig":
         """The reduced budget shared by every variant of the latent ablation (``experiments/latent_ablation.py``).
 
-        The ``default()`` recipe with half the queries and about a sixth of the steps (55 epochs, ~440 steps on
-        a 6-per-category dataset, so that six variants train one after the other on one CPU core in about an
-        hour with bf16); the variants change only the switches below and the loss weights.
+        The ``default()`` recipe with half the queries and 55 epochs (~440 steps on a 6-per-category dataset),
+        bf16 autocast (about 10 minutes per variant on one core of a CPU with bf16 matrix units; on one without,
+        bf16 is about 2x slower than fp32: ``python bench/train.py``) and the paper's literal batch formula for
+        L_latent, so that the paper's variants are the paper's method; the variants change only the switches
+        below and the loss weights.
         """
-        return cls(queries_per_garment=512, epochs_coarse=40, epochs_fine=15, bf16=True)
+        return cls(queries_per_garment=512, epochs_coarse=40, epochs_fine=15, bf16=True, latent_estimator="batch")
 
     @classmethod
     def preset(cls, name: str) -> "LatentConfig":

@@ -142,6 +142,24 @@ def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_sa
     return row, rec, z
 
 
+def _mean_garment_errors(space, dataset, entries, garments, resolution, seed, n_samples, level) -> None:
+    """Add ``mean_cd`` / ``mean_p2s`` to each garment row: its errors against the decoded mean training code.
+
+    A latent space that has learnt something reconstructs a garment better than this one fixed shape; the same
+    surface samples (seed ``seed + i``) as the garment's own reconstruction.
+    """
+    from .metrics import chamfer_distance, point_to_surface
+
+    mean_mesh = space.decode(space.latent_mean, resolution=resolution, level=level)
+    if not len(mean_mesh.faces):
+        return
+    mean_n = _network(mean_mesh)
+    for i, (e, g) in enumerate(zip(entries, garments)):
+        gt_n = _network(dataset.mesh(e))
+        g["mean_cd"] = chamfer_distance(mean_n, gt_n, n=n_samples, seed=seed + i)
+        g["mean_p2s"] = point_to_surface(mean_n, gt_n, n=n_samples, seed=seed + i)
+
+
 def _mean(xs) -> float | None:
     xs = [x for x in xs if x is not None]
     return float(np.mean(xs)) if xs else None
@@ -194,7 +212,8 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
             a, b = rng.choice(len(entries), 2, replace=False)
             pairs.append((int(a), int(b), float(rng.uniform(0.0, 1.0))))
 
-    bar = tqdm(total=len(entries) + len(pairs), desc=f"evaluate {split}", unit="mesh", disable=not progress)
+    bar = tqdm(total=len(entries) + len(pairs) + (method == "mesh"), desc=f"evaluate {split}", unit="mesh",
+               disable=not progress)
     garments, latents, decoded = [], [], []
     try:
         for i, e in enumerate(entries):
@@ -203,6 +222,10 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
             latents.append(z)
             decoded.append(rec)
             garments.append({"id": e["id"], "category": e["category"], "group": e["group"], **err})
+            bar.update()
+
+        if method == "mesh":  # the baseline every reconstruction should beat: the decoded mean training code
+            _mean_garment_errors(space, dataset, entries, garments, resolution, seed, n_samples, level)
             bar.update()
 
         interp = []
@@ -242,6 +265,9 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
                   "delta_area": "fraction", "delta_vol": "fraction"},
         "overall": {"cd": _mean(g["cd"] for g in garments), "p2s": _mean(g["p2s"] for g in garments),
                     "n": len(garments), "n_empty": sum(g["faces"] == 0 for g in garments)},
+        # the same garments against the decoded mean training code (mesh method only; None otherwise)
+        "mean_garment": {"cd": _mean(g.get("mean_cd") for g in garments),
+                         "p2s": _mean(g.get("mean_p2s") for g in garments)},
         "per_category": per_cat,
         "garments": garments,
         "interpolation": {"delta_area": _mean(r["delta_area"] for r in interp),

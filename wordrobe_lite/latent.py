@@ -16,8 +16,8 @@ weights, config, training-latent statistics, no optimizer state) is made by one 
 
     bash experiments/train_default_model.sh
 
-which runs ``wordrobe data make --out data/default --per-category 8 --seed 0``, ``wordrobe train latent --data
-data/default --out runs/latent_default --preset default --seed 0 --bf16 --threads 1``, `export_asset` and the
+which runs ``wordrobe data make --out data/default32 --per-category 32 --seed 0``, ``wordrobe train latent --data
+data/default32 --out runs/latent_default --preset default --seed 0 --threads 1``, `export_asset` and the
 evaluation committed as ``results/latent_default_{unseen,seen}.json`` (summarised in
 ``results/latent_ablation.md``).
 """
@@ -63,6 +63,11 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
     buf = io.BytesIO()
     torch.save(state, buf)
     return fileio.atomic_write_bytes(Path(out), buf.getvalue())
+
+
+#: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
+#: 2-3x faster than 65k-query calls on a 2-core Xeon (``python bench/train.py`` prints the ratio).
+DECODE_CHUNK = 4096
 
 
 @dataclass
@@ -166,10 +171,12 @@ class LatentSpace:
         model = self.model
 
         def udf(q):
-            q = torch.as_tensor(q, dtype=torch.float32, device=zt.device)
+            q = torch.as_tensor(q, dtype=torch.float32, device=zt.device).reshape(1, -1, 3)
             with torch.autocast(zt.device.type, dtype=torch.bfloat16, enabled=bool(self.bf16)):
-                logits = model.logits(zt, q.reshape(1, -1, 3), lvl)[0]
-            return logits_to_udf(logits.float(), model.udf_clip)
+                parts = [model.logits(zt, q[:, s : s + DECODE_CHUNK], lvl)[0].float()
+                         for s in range(0, q.shape[1], DECODE_CHUNK)]
+            logits = torch.cat(parts) if parts else q.new_zeros(0)
+            return logits_to_udf(logits, model.udf_clip)
 
         return udf
 

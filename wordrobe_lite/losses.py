@@ -6,7 +6,8 @@
   ground-truth gradient ``normalize(query - closest point)`` (both point *away* from the surface), only where
   ``0 < label < 1`` (off the surface, where the UDF is not differentiable, and inside the clip distance).
 * `latent_loss`: ``|| cov(Z) - I ||_F^2`` over the batch of garment codes, which keeps the codes spread and
-  decorrelated so that sampling and interpolating in the latent space stay on the data.
+  decorrelated so that sampling and interpolating in the latent space stay on the data; either the paper's
+  batch formula or an unbiased estimate of the population value (small batches bias the former).
 Introduced in notebook 01.
 """
 from __future__ import annotations
@@ -40,16 +41,35 @@ def grad_loss(pred_grad: torch.Tensor, gt_grad: torch.Tensor, gt_udf: torch.Tens
     return (sq * mask).sum() / n
 
 
-def latent_loss(z: torch.Tensor) -> torch.Tensor:
-    """Squared Frobenius norm of ``cov(Z) - I`` for latents ``Z (B, L)`` (unbiased covariance, B - 1).
+def latent_loss(z: torch.Tensor, estimator: str = "batch") -> torch.Tensor:
+    """``|| cov(Z) - I ||_F^2`` for latents ``Z (B, L)``, estimated from one batch.
 
-    Needs at least two garments; a batch of one returns 0 (still differentiable).
+    * ``"batch"`` (the paper's formula): the squared Frobenius norm of the batch's unbiased covariance minus I.
+      Needs two garments; a batch of one returns 0 (still differentiable).  With B - 1 < L its expectation is
+      ``||Sigma - I||^2`` *plus* the estimator's variance (about ``(tr(Sigma)^2 + tr(Sigma^2)) / (B - 1)``), so on
+      small batches it also rewards shrinking every code towards the mean, and the gradients of a batch push
+      against correlations that only the batch's small size creates.
+    * ``"unbiased"``: an unbiased estimate of the *population* ``||Sigma - I||^2 = tr(Sigma^2) - 2 tr(Sigma) + L``
+      with ``tr(Sigma^2)`` from the U-statistic of Himeno & Yamada (2014, J. Multivariate Anal.), which averages
+      ``((z_a - z_b) . (z_c - z_d))^2 / 4`` over all distinct a, b, c, d in closed form.  Its expected gradient
+      is the gradient of the population objective, free of the small-batch bias; it needs B >= 4 and, being an
+      estimate, can be negative on a batch.
     """
     if z.ndim != 2:
         raise ValueError(f"expected latents of shape (B, L), got {tuple(z.shape)}")
+    if estimator not in ("batch", "unbiased"):
+        raise ValueError(f"latent_loss estimator must be 'batch' or 'unbiased', got {estimator!r}")
     b, l = z.shape
     if b < 2:
         return z.sum() * 0.0
     zc = z.float() - z.float().mean(0, keepdim=True)
     cov = zc.t() @ zc / (b - 1)
-    return ((cov - torch.eye(l, device=z.device)) ** 2).sum()
+    if estimator == "batch":
+        return ((cov - torch.eye(l, device=z.device)) ** 2).sum()
+    if b < 4:
+        raise ValueError(f"the unbiased latent_loss needs a batch of at least 4 garments, got {b}; raise "
+                         "batch_size or use estimator='batch'")
+    tr_s = torch.diagonal(cov).sum()
+    q = (zc.pow(2).sum(1) ** 2).sum() / (b - 1)
+    tr_sigma2 = (b - 1) / (b * (b - 2) * (b - 3)) * ((b - 1) * (b - 2) * (cov * cov).sum() + tr_s ** 2 - b * q)
+    return tr_sigma2 - 2.0 * tr_s + l

@@ -77,7 +77,7 @@ def config_from_dict(d: dict) -> LatentConfig:
     d = dict(d)
     # fields added later, with the value that reproduces what older checkpoints trained
     for name, old in (("latent_norm", False), ("query_mix", []), ("lr_schedule", "constant"),
-                      ("bn_calibration_every", 1)):
+                      ("bn_calibration_every", 1), ("latent_estimator", "batch")):
         d.setdefault(name, old)
     names = {f.name for f in dataclasses.fields(LatentConfig)}
     unknown = sorted(set(d) - names)
@@ -103,6 +103,11 @@ def _check_config(config: LatentConfig) -> None:
     if config.latent_norm and config.batch_size < 6:
         raise ValueError(f"LatentConfig.latent_norm normalises each batch of codes, which needs batch_size >= 6 "
                          f"(got {config.batch_size}); raise batch_size or set latent_norm=False")
+    if config.latent_estimator not in ("batch", "unbiased"):
+        raise ValueError(f"LatentConfig.latent_estimator must be 'batch' or 'unbiased', got {config.latent_estimator!r}")
+    if config.latent_estimator == "unbiased" and config.lambda_latent > 0 and config.batch_size < 4:
+        raise ValueError(f"LatentConfig.latent_estimator='unbiased' needs batch_size >= 4 (got {config.batch_size}); "
+                         "raise batch_size or set latent_estimator='batch'")
     if config.k > config.n_points:
         raise ValueError(f"LatentConfig.k = {config.k} exceeds n_points = {config.n_points}")
     if config.stage1_target not in STAGES:
@@ -372,7 +377,10 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     l_dist = dist_loss(logits, batch["udf"], config.udf_clip)
     l_grad = grad_loss(pred_grad, batch["grad"], batch["udf"], config.udf_clip)
     lam_latent = config.lambda_latent if stage == "coarse" else 0.0
-    l_lat = latent_loss(z) if lam_latent > 0 else torch.zeros((), device=device)
+    # a batch of fewer than 4 garments (only on datasets smaller than 4 garments per step) cannot carry the
+    # unbiased estimate; it falls back to the paper's batch formula
+    estimator = config.latent_estimator if z.shape[0] >= 4 else "batch"
+    l_lat = latent_loss(z, estimator) if lam_latent > 0 else torch.zeros((), device=device)
     loss = config.lambda_dist * l_dist + config.lambda_grad * l_grad + lam_latent * l_lat
     if not torch.isfinite(loss):
         raise FloatingPointError("non-finite loss (lower --lr or disable --bf16)")

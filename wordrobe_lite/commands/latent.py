@@ -189,6 +189,9 @@ def _evaluate_latent(args) -> int:
     o, it = res["overall"], res["interpolation"]
     print(f"{'overall':26s} {o['n']:3d} {fmt(o['cd'], 1e4)} {fmt(o['p2s'], 1e2)}"
           + (f"  ({o['n_empty']} empty decodes left out)" if o["n_empty"] else ""))
+    mg = res.get("mean_garment") or {}
+    if mg.get("cd") is not None:
+        print(f"{'mean garment (baseline)':26s} {o['n']:3d} {fmt(mg['cd'], 1e4)} {fmt(mg['p2s'], 1e2)}")
     print(f"interpolation ({it['n_pairs']} pairs): delta area {fmt(it['delta_area'], 100)} %, "
           f"delta volume {fmt(it['delta_vol'], 100)} %")
     if args.json is not None:
