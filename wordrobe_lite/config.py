@@ -82,8 +82,8 @@ class LatentConfig:
     lr_schedule: str = "cosine"                  # per step within each stage: "cosine" (to lr * lr_final) or "constant"
     lr_final: float = 0.05                       # final learning rate of the cosine schedule, as a fraction of lr
     weight_decay: float = 1e-4                   # AdamW weight decay
-    epochs_coarse: int = 40                      # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
-    epochs_fine: int = 8                         # stage 2: fine decoder (stage-1 weights frozen)
+    epochs_coarse: int = 30                      # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
+    epochs_fine: int = 5                         # stage 2: fine decoder (stage-1 weights frozen)
     lambda_dist: float = 1.0                     # WordRobe loss weights
     lambda_grad: float = 0.3
     lambda_latent: float = 0.2
@@ -108,8 +108,8 @@ class LatentConfig:
 
     @classmethod
     def default(cls) -> "LatentConfig":
-        # about 1560 + 310 steps on the shipped model's dataset (32 garments per category: 312 training garments,
-        # 39 steps per epoch): ~90 min on one core of a 2 GHz Xeon without bf16 hardware, fp32 (bench/train.py);
+        # about 1170 + 195 steps on the shipped model's dataset (32 garments per category: 312 training garments,
+        # 39 steps per epoch): ~50 min on two cores of a 2 GHz Xeon without bf16 hardware, fp32 (bench/train.py);
         # WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
         return cls()
 

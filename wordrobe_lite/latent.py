@@ -17,7 +17,7 @@ weights, config, training-latent statistics, no optimizer state) is made by one 
     bash experiments/train_default_model.sh
 
 which runs ``wordrobe data make --out data/default32 --per-category 32 --seed 0``, ``wordrobe train latent --data
-data/default32 --out runs/latent_default --preset default --seed 0 --threads 1``, `export_asset` and the
+data/default32 --out runs/latent_default --preset default --seed 0 --threads 2``, `export_asset` and the
 evaluation committed as ``results/latent_default_{unseen,seen}.json`` (summarised in
 ``results/latent_ablation.md``).
 """
