@@ -142,7 +142,7 @@ def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_sa
     return row, rec, z
 
 
-def _mean_garment_errors(space, dataset, entries, garments, resolution, seed, n_samples, level) -> None:
+def _mean_garment_errors(space, gt_meshes, garments, resolution, seed, n_samples, level) -> None:
     """Add ``mean_cd`` / ``mean_p2s`` to each garment row: its errors against the decoded mean training code.
 
     A latent space that has learnt something reconstructs a garment better than this one fixed shape; the same
@@ -154,8 +154,8 @@ def _mean_garment_errors(space, dataset, entries, garments, resolution, seed, n_
     if not len(mean_mesh.faces):
         return
     mean_n = _network(mean_mesh)
-    for i, (e, g) in enumerate(zip(entries, garments)):
-        gt_n = _network(dataset.mesh(e))
+    for i, (gt, g) in enumerate(zip(gt_meshes, garments)):
+        gt_n = _network(gt)
         g["mean_cd"] = chamfer_distance(mean_n, gt_n, n=n_samples, seed=seed + i)
         g["mean_p2s"] = point_to_surface(mean_n, gt_n, n=n_samples, seed=seed + i)
 
@@ -214,10 +214,11 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
 
     bar = tqdm(total=len(entries) + len(pairs) + (method == "mesh"), desc=f"evaluate {split}", unit="mesh",
                disable=not progress)
-    garments, latents, decoded = [], [], []
+    garments, latents, decoded, gt_meshes = [], [], [], []
     try:
         for i, e in enumerate(entries):
-            err, rec, z = reconstruction_errors(space, dataset.mesh(e), resolution, seed + i, n_samples, level,
+            gt_meshes.append(dataset.mesh(e))
+            err, rec, z = reconstruction_errors(space, gt_meshes[-1], resolution, seed + i, n_samples, level,
                                                 method)
             latents.append(z)
             decoded.append(rec)
@@ -225,7 +226,7 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
             bar.update()
 
         if method == "mesh":  # the baseline every reconstruction should beat: the decoded mean training code
-            _mean_garment_errors(space, dataset, entries, garments, resolution, seed, n_samples, level)
+            _mean_garment_errors(space, gt_meshes, garments, resolution, seed, n_samples, level)
             bar.update()
 
         interp = []
