@@ -21,7 +21,7 @@ TARGET = 2.0   # garments per second
 
 def main() -> int:
     from wordrobe_lite import garments
-    from wordrobe_lite.garments import topology
+    from wordrobe_lite.geometry import topology
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="garments per category (default 3)")

@@ -57,8 +57,8 @@ def step_times(configs: dict, rounds: int) -> dict:
     """
     import torch
 
-    from wordrobe_lite.models import GarmentUDF
-    from wordrobe_lite.train import _set_stage_mode, _stage_modules, stage_forward, training_step
+    from wordrobe_lite.latent.models import GarmentUDF
+    from wordrobe_lite.latent.train import _set_stage_mode, _stage_modules, stage_forward, training_step
 
     setups = {}
     for key, config in configs.items():
@@ -89,7 +89,7 @@ def decoder_throughput(config, n_queries: int, bf16: bool, repeats: int = 5, chu
     """Queries per second of the coarse decoder on ``n_queries`` points, ``chunk`` points per call (None: one)."""
     import torch
 
-    from wordrobe_lite.models import GarmentUDF
+    from wordrobe_lite.latent.models import GarmentUDF
 
     torch.manual_seed(0)
     model = GarmentUDF.from_config(config).eval()
@@ -109,7 +109,7 @@ def main(argv=None) -> None:
     import torch
 
     from wordrobe_lite.config import LatentConfig
-    from wordrobe_lite.latent import DECODE_CHUNK
+    from wordrobe_lite.latent.space import DECODE_CHUNK
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)

@@ -1,4 +1,4 @@
-"""Benchmark: exact UDF queries/s of `wordrobe_lite.udf.unsigned_distance` vs trimesh, and ground-truth time.
+"""Benchmark: exact UDF queries/s of `wordrobe_lite.data.udf.unsigned_distance` vs trimesh, and ground-truth time.
 
     python bench/udf.py [--queries 200000] [--baseline 5000] [--preset default]
 
@@ -55,7 +55,7 @@ def main(argv=None) -> None:
         pass
     import trimesh
 
-    from wordrobe_lite import udf
+    from wordrobe_lite.data import udf
     from wordrobe_lite.config import DataConfig
     from wordrobe_lite.garments.frame import to_network
 

@@ -2,7 +2,7 @@
 
 Trains each variant with the same data, seed and budget (`LatentConfig.ablation`), evaluates reconstruction
 (CD, P2S) and interpolation smoothness (Delta-area, Delta-volume) on the unseen-category garments and the
-held-out seen-category garments with `wordrobe_lite.evaluate.evaluate_latent`, and writes
+held-out seen-category garments with `wordrobe_lite.latent.evaluate.evaluate_latent`, and writes
 ``results/latent_ablation.json`` (one row per variant and split) and ``results/latent_ablation.md``.
 
 Variants (names as in the result files):
@@ -63,7 +63,7 @@ def variant_config(name: str, base=None):
 
 
 def _finished(run: Path, config) -> bool:
-    from wordrobe_lite.train import CHECKPOINT, read_checkpoint
+    from wordrobe_lite.latent.train import CHECKPOINT, read_checkpoint
 
     if not (run / CHECKPOINT).is_file():
         return False
@@ -76,8 +76,8 @@ def _finished(run: Path, config) -> bool:
 def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
     """Train (or resume / skip) and evaluate one variant; returns its result rows."""
     from wordrobe_lite import fileio
-    from wordrobe_lite.evaluate import evaluate_latent, write_result
-    from wordrobe_lite.train import CHECKPOINT, train_latent
+    from wordrobe_lite.latent.evaluate import evaluate_latent, write_result
+    from wordrobe_lite.latent.train import CHECKPOINT, train_latent
 
     config = variant_config(name)
     run = out / name
@@ -159,7 +159,7 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
     lines += comparison(rows)
     lines += ["", "## Variants (exact definitions)", ""]
     lines += [f"* `{v}`: {d}" for v, d in DEFINITIONS.items()]
-    from wordrobe_lite.dataset import open_dataset
+    from wordrobe_lite.data.dataset import open_dataset
 
     per_cat = open_dataset(args.data).config.per_category
     default = LatentConfig.default()
@@ -284,7 +284,7 @@ def main(argv=None) -> int:
     p.add_argument("--pairs", type=int, default=0, help="random interpolation pairs per split")
     p.add_argument("--samples", type=int, default=3_000, help="surface samples per garment for CD/P2S")
     p.add_argument("--method", choices=("mesh", "points"), default="points",
-                   help="decoded surface for CD/P2S: MeshUDF meshes or NDF-projected points (see evaluate.py)")
+                   help="decoded surface for CD/P2S: MeshUDF meshes or NDF-projected points (see wordrobe_lite/latent/evaluate.py)")
     p.add_argument("--bf16", action="store_true", help="decode under bfloat16 autocast in the evaluation")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--train-only", action="store_true",

@@ -14,7 +14,7 @@ THREADS=${THREADS:-2}
 wordrobe data make --out "$DATA" --per-category 32 --seed 0 --preset default --workers 1
 if [ -f "$RUN/checkpoint.pt" ]; then RESUME=--resume; else RESUME=; fi
 wordrobe train latent --data "$DATA" --out "$RUN" --preset default --seed 0 --threads "$THREADS" $RESUME
-python -c "from wordrobe_lite.latent import export_asset; export_asset('$RUN')"
+python -c "from wordrobe_lite.latent.checkpoint import export_asset; export_asset('$RUN')"
 pids=()
 for split in unseen seen; do  # both splits at once, one thread each
   wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data "$DATA" --split "$split" \

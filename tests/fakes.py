@@ -33,7 +33,7 @@ def cone_tube(radius_top: float, radius_bottom: float, y_top: float, y_bottom: f
 
 def make_fake_dataset(root, n: int = 6, n_test: int = 1):
     """A dataset in the on-disk format v1 made of analytic open surfaces (written by `dataset.write_garment`)."""
-    from wordrobe_lite import dataset
+    from wordrobe_lite.data import dataset
 
     rng = np.random.default_rng(123)
     entries = []

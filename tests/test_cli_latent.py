@@ -41,13 +41,13 @@ def test_train_latent_cli_run_folder_and_errors(trained, capsys):
 
 
 def _chamfer(a, b):
-    from wordrobe_lite.metrics import chamfer_distance
+    from wordrobe_lite.geometry.metrics import chamfer_distance
 
     return chamfer_distance(a, b)
 
 
 def test_reconstruct_is_close_to_its_input_and_deterministic(trained, tmp_path):
-    from wordrobe_lite.dataset import open_dataset
+    from wordrobe_lite.data.dataset import open_dataset
     from wordrobe_lite.fileio import read_obj
 
     data, run = trained
@@ -88,7 +88,7 @@ def test_reconstruct_is_close_to_its_input_and_deterministic(trained, tmp_path):
 
 
 def test_interpolate_ends_at_the_reconstructions_and_sample_writes_garments(trained, tmp_path):
-    from wordrobe_lite.dataset import open_dataset
+    from wordrobe_lite.data.dataset import open_dataset
 
     data, run = trained
     ds = open_dataset(data)
@@ -117,9 +117,9 @@ def test_interpolate_ends_at_the_reconstructions_and_sample_writes_garments(trai
 def test_decoding_in_chunks_gives_the_one_call_udf(trained):
     import torch
 
-    from wordrobe_lite import latent
+    from wordrobe_lite.latent import space as latent
     from wordrobe_lite.latent import LatentSpace
-    from wordrobe_lite.models import logits_to_udf
+    from wordrobe_lite.latent.models import logits_to_udf
 
     space = LatentSpace.load(trained[1])
     z = space.latent_mean

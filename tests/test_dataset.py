@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wordrobe_lite import dataset, udf
+from wordrobe_lite.data import dataset, udf
 from wordrobe_lite.config import DataConfig
 
 CFG = DataConfig.tiny()

@@ -1,10 +1,11 @@
-"""Latent editing functions (wordrobe_lite.edit): interpolation, traversal, top-k editing, statistics."""
+"""Latent editing functions (wordrobe_lite.latent.edit): interpolation, traversal, top-k editing, statistics."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wordrobe_lite import edit, metrics
+from wordrobe_lite.latent import edit
+from wordrobe_lite.geometry import metrics
 
 
 @pytest.fixture

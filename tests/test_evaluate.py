@@ -1,4 +1,4 @@
-"""``wordrobe_lite.evaluate`` and ``wordrobe evaluate latent`` on a tiny trained model and a fake dataset."""
+"""``wordrobe_lite.latent.evaluate`` and ``wordrobe evaluate latent`` on a tiny trained model and a fake dataset."""
 from __future__ import annotations
 
 import json
@@ -16,7 +16,7 @@ def make_split_dataset(root):
 
     The test tubes' sizes lie between those of the training tubes (a tiny model interpolates, not extrapolates).
     """
-    from wordrobe_lite import dataset
+    from wordrobe_lite.data import dataset
 
     specs = [("skirt_2_panels", "seen", "train", i) for i in range(5)] + [("skirt_2_panels", "seen", "test", 2.5)]
     specs += [("skirt_waistband", "unseen", "test", i) for i in (1.5, 3.5)]
@@ -35,7 +35,7 @@ def make_split_dataset(root):
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    from wordrobe_lite.train import train_latent
+    from wordrobe_lite.latent.train import train_latent
 
     root = tmp_path_factory.mktemp("evaluate")
     data = make_split_dataset(root / "data")
@@ -48,8 +48,8 @@ def trained(tmp_path_factory):
 
 
 def test_split_selection_and_limits(trained):
-    from wordrobe_lite.dataset import open_dataset
-    from wordrobe_lite.evaluate import split_entries
+    from wordrobe_lite.data.dataset import open_dataset
+    from wordrobe_lite.latent.evaluate import split_entries
 
     ds = open_dataset(trained[0])
     assert [e["id"] for e in split_entries(ds, "unseen")] == ["skirt_waistband_0015", "skirt_waistband_0035"]
@@ -61,8 +61,8 @@ def test_split_selection_and_limits(trained):
 
 
 def test_evaluate_numbers_schema_and_determinism(trained):
-    from wordrobe_lite.evaluate import evaluate_latent, reconstruction_errors
-    from wordrobe_lite.dataset import open_dataset
+    from wordrobe_lite.latent.evaluate import evaluate_latent, reconstruction_errors
+    from wordrobe_lite.data.dataset import open_dataset
     from wordrobe_lite.latent import LatentSpace
 
     data, run = trained
@@ -89,8 +89,8 @@ def test_evaluate_numbers_schema_and_determinism(trained):
     assert row["cd"] == pytest.approx(res["garments"][0]["cd"]) and row["p2s"] == pytest.approx(res["garments"][0]["p2s"])
     other = reconstruction_errors(space, ds.mesh(ds.entry("skirt_2_panels_0000")), resolution=32, seed=3,
                                   n_samples=4000)[1]
-    from wordrobe_lite.evaluate import _network
-    from wordrobe_lite.metrics import chamfer_distance
+    from wordrobe_lite.latent.evaluate import _network
+    from wordrobe_lite.geometry.metrics import chamfer_distance
 
     assert row["cd"] < 0.5 * chamfer_distance(_network(other), _network(gt), n=4000)
     assert row["p2s"] < 0.05  # network units: a tight fit of a ~1-unit garment
@@ -113,7 +113,7 @@ def test_evaluate_numbers_schema_and_determinism(trained):
 
 
 def test_evaluate_errors(trained, tmp_path):
-    from wordrobe_lite.evaluate import evaluate_latent
+    from wordrobe_lite.latent.evaluate import evaluate_latent
 
     data, run = trained
     with pytest.raises(ValueError, match="split must be one of"):
@@ -132,7 +132,7 @@ def test_evaluate_errors(trained, tmp_path):
 
 def test_evaluate_cli_writes_json(trained, tmp_path, capsys):
     from wordrobe_lite.cli import main
-    from wordrobe_lite.evaluate import evaluate_latent
+    from wordrobe_lite.latent.evaluate import evaluate_latent
 
     data, run = trained
     out = tmp_path / "ev.json"
@@ -160,8 +160,8 @@ def test_ablation_switches_train_what_they_say(tmp_path):
 
     import torch
 
-    from wordrobe_lite.models import GarmentUDF
-    from wordrobe_lite.train import TrainSet, stage_level, stage_target, train_latent
+    from wordrobe_lite.latent.models import GarmentUDF
+    from wordrobe_lite.latent.train import TrainSet, stage_level, stage_target, train_latent
 
 
     data = make_fake_dataset(tmp_path / "data")
@@ -197,7 +197,7 @@ def test_ablation_switches_train_what_they_say(tmp_path):
 
 def test_points_method_agrees_with_meshes(trained):
     """The cheap NDF-projection protocol gives the same order of magnitude as MeshUDF meshes, no pairs."""
-    from wordrobe_lite.evaluate import evaluate_latent
+    from wordrobe_lite.latent.evaluate import evaluate_latent
 
     data, run = trained
     kw = dict(split="unseen", n_pairs=2, seed=3, n_samples=4000, progress=False)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from wordrobe_lite import garments
-from wordrobe_lite.garments import body, captions, params, topology
+from wordrobe_lite.garments import body, captions, params
+from wordrobe_lite.geometry import topology
 from wordrobe_lite.garments.frame import frame, to_network
 
 EXPECTED_LOOPS = {

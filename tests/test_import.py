@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from wordrobe_lite import dataset
+from wordrobe_lite.data import dataset
 from wordrobe_lite.config import DataConfig
 from wordrobe_lite.garments import io
 

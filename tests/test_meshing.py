@@ -9,7 +9,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from wordrobe_lite.meshing import extract_mesh
-from wordrobe_lite.metrics import _boundary_loops, _face_components, sample_surface
+from wordrobe_lite.geometry.metrics import _boundary_loops, _face_components, sample_surface
 
 RES = 64
 H = 2.0 / RES  # voxel size in the default bounds [-1, 1]^3
@@ -355,7 +355,7 @@ def test_bad_input_raises_clear_errors(kwargs, match):
 
 
 def test_real_garment_through_exact_udf(real_garments_dir):
-    udf = pytest.importorskip("wordrobe_lite.udf")
+    udf = pytest.importorskip("wordrobe_lite.data.udf")
     gt = trimesh.load(real_garments_dir / "mh_female_pencil_skirt.obj", process=False, force="mesh")
     res = 64
     pad = 3 * gt.extents.max() / res
@@ -383,7 +383,7 @@ def test_network_like_udf_with_a_floor_and_no_gradients():
 
 def test_real_tshirt_sleeves_without_cracks(real_garments_dir):
     # thin sleeve tubes with open cuffs: a regression case for the pseudo-sign propagation
-    udf = pytest.importorskip("wordrobe_lite.udf")
+    udf = pytest.importorskip("wordrobe_lite.data.udf")
     gt = trimesh.load(real_garments_dir / "mh_male_tshirt.obj", process=False, force="mesh")
     gt.apply_translation(-gt.bounds.mean(0))
     gt.apply_scale(1.9 / gt.extents.max())  # about the network frame's [-1, 1] box

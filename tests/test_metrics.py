@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from wordrobe_lite import metrics as M
+from wordrobe_lite.geometry import metrics as M
 
 
 def _grid_sheet(width=1.0, height=1.0, n=20, z=0.0):

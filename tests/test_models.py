@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from wordrobe_lite.config import LatentConfig
-from wordrobe_lite.models import (CBatchNorm, DGCNNEncoder, EdgeConv, GarmentUDF, PositionalEncoding, UDFDecoder,
-                                  knn, logits_to_udf, udf_and_grad)
+from wordrobe_lite.latent.models import (CBatchNorm, DGCNNEncoder, EdgeConv, GarmentUDF, PositionalEncoding,
+                                         UDFDecoder, knn, logits_to_udf, udf_and_grad)
 
 
 def _cloud(b=2, n=64, seed=0):
@@ -69,7 +69,7 @@ def test_edgeconv_batchnorm_is_over_edges_before_the_max():
     conv(x, idx)
     # running mean after one step = 0.1 * mean of the edge features over all B*N*k edges
     w1, w2 = conv.linear.weight[:, :3], conv.linear.weight[:, 3:]
-    from wordrobe_lite.models import gather_neighbours
+    from wordrobe_lite.latent.models import gather_neighbours
 
     edges = gather_neighbours(x, idx) @ w1.t() + (x @ (w2 - w1).t()).unsqueeze(2)
     torch.testing.assert_close(conv.bn.running_mean, 0.1 * edges.reshape(-1, 8).mean(0).detach())

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wordrobe_lite.latent import DEFAULT_ASSET
+from wordrobe_lite.latent.space import DEFAULT_ASSET
 
 pytestmark = pytest.mark.skipif(not DEFAULT_ASSET.is_file(),
                                 reason=f"the shipped model {DEFAULT_ASSET} is absent (source checkout without it)")
@@ -57,9 +57,9 @@ def test_pretrained_loads_small_and_complete(space):
 
 def _fresh_p2s(space, garments, baseline=None):
     """P2S of each fresh garment's reconstruction (and of ``baseline``, a decoded mesh, against the garment)."""
-    from wordrobe_lite.evaluate import _network, reconstruction_errors
+    from wordrobe_lite.latent.evaluate import _network, reconstruction_errors
     from wordrobe_lite.garments import generate
-    from wordrobe_lite.metrics import point_to_surface
+    from wordrobe_lite.geometry.metrics import point_to_surface
 
     p2s, base = [], []
     for cat, seed in garments:

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 from PIL import Image
 
-from wordrobe_lite import render
+from wordrobe_lite.viz import render
 
 
 def _quad(z, x0=-0.2, x1=0.2, y0=0.8, y1=1.2):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from wordrobe_lite import render
+from wordrobe_lite.viz import render
 from wordrobe_lite.texture import composite as C
 from wordrobe_lite.texture.inpaint import harmonic_fill
 from wordrobe_lite.texture.metrics import cross_view_consistency, seam_discontinuity

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from wordrobe_lite.config import LatentConfig
-from wordrobe_lite.losses import dist_loss, grad_loss, latent_loss, udf_labels
+from wordrobe_lite.latent.losses import dist_loss, grad_loss, latent_loss, udf_labels
 
 from fakes import make_fake_dataset
 
@@ -97,7 +97,7 @@ def test_unbiased_latent_loss_does_not_reward_shrinking_small_batches():
 
 # ----------------------------------------------------------------------------------------------- training
 def test_two_stage_training_writes_run_and_learns(data_dir, tmp_path):
-    from wordrobe_lite.train import read_checkpoint, train_latent
+    from wordrobe_lite.latent.train import read_checkpoint, train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=12, epochs_fine=2)
     events = []
@@ -124,7 +124,7 @@ def test_two_stage_training_writes_run_and_learns(data_dir, tmp_path):
 
 
 def test_fine_stage_freezes_stage_one_and_continues_a_coarse_run(data_dir, tmp_path):
-    from wordrobe_lite.train import train_latent
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=1, epochs_fine=1)
     coarse = _state(train_latent(data_dir, tmp_path / "run", cfg, stage="coarse", progress=False))
@@ -139,7 +139,7 @@ def test_fine_stage_freezes_stage_one_and_continues_a_coarse_run(data_dir, tmp_p
 
 def test_interrupted_run_resumes_exactly(data_dir, tmp_path):
     """2 epochs straight == 1 epoch, a crash in epoch 2, and resume (weights and metrics byte for byte)."""
-    from wordrobe_lite.train import train_latent
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1)
     straight = _state(train_latent(data_dir, tmp_path / "a", cfg, seed=3, progress=False))
@@ -163,7 +163,7 @@ def test_interrupted_run_resumes_exactly(data_dir, tmp_path):
 
 
 def test_run_folder_errors(data_dir, tmp_path):
-    from wordrobe_lite.train import train_latent
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=1, epochs_fine=0)
     with pytest.raises(FileNotFoundError, match="drop --resume"):
@@ -189,13 +189,13 @@ def test_run_folder_errors(data_dir, tmp_path):
     # resuming a finished run with more epochs trains on; the finished run itself is left as it was
     more = dataclasses.replace(cfg, epochs_coarse=2)
     train_latent(data_dir, tmp_path / "run", more, resume=True, progress=False)
-    from wordrobe_lite.train import read_checkpoint
+    from wordrobe_lite.latent.train import read_checkpoint
 
     assert read_checkpoint(tmp_path / "run")["epoch"] == 2
 
 
 def test_bf16_autocast_trains(data_dir, tmp_path):
-    from wordrobe_lite.train import read_checkpoint, train_latent
+    from wordrobe_lite.latent.train import read_checkpoint, train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=1, epochs_fine=1, bf16=True)
     train_latent(data_dir, tmp_path / "run", cfg, progress=False)
@@ -209,7 +209,7 @@ def _ddp_worker(rank: int, world: int, port: int, data_dir: str, out: str, resul
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), WORLD_SIZE=str(world),
                       LOCAL_RANK=str(rank))
     torch.set_num_threads(1)
-    from wordrobe_lite.train import train_latent
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, batch_size=2, latent_estimator="batch")
     model = train_latent(data_dir, out, cfg, seed=0, progress=False)
@@ -223,7 +223,7 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
     import torch.multiprocessing as mp
 
-    from wordrobe_lite.train import read_checkpoint
+    from wordrobe_lite.latent.train import read_checkpoint
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -244,7 +244,7 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
 
 def test_learning_rate_schedule_is_a_pure_function_of_the_step():
-    from wordrobe_lite.train import _check_config, learning_rate
+    from wordrobe_lite.latent.train import _check_config, learning_rate
 
     cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1)
     lrs = [learning_rate(cfg, s, 50) for s in range(50)]
@@ -262,7 +262,7 @@ def test_learning_rate_schedule_is_a_pure_function_of_the_step():
 
 
 def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):
-    from wordrobe_lite.train import TrainSet
+    from wordrobe_lite.latent.train import TrainSet
 
     cfg = dataclasses.replace(TINY, queries_per_garment=100, query_mix=(0.1, 0.2, 0.2, 0.2, 0.3))
     ts = TrainSet(data_dir, cfg)

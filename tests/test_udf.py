@@ -1,11 +1,11 @@
-"""Exact UDF, DrapeNet query sampling and the coarse ground truth (wordrobe_lite.udf)."""
+"""Exact UDF, DrapeNet query sampling and the coarse ground truth (wordrobe_lite.data.udf)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import trimesh
 
-from wordrobe_lite import udf
+from wordrobe_lite.data import udf
 from wordrobe_lite.config import DataConfig
 
 

@@ -1,4 +1,4 @@
-"""The interpolation slider (wordrobe_lite.widgets): frames, headless construction, slider -> image wiring."""
+"""The interpolation slider (wordrobe_lite.viz.widgets): frames, headless construction, slider -> image wiring."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,7 +7,7 @@ import trimesh
 
 pytest.importorskip("ipywidgets")
 
-from wordrobe_lite import render, widgets  # noqa: E402
+from wordrobe_lite.viz import render, widgets  # noqa: E402
 from wordrobe_lite.fileio import png_bytes  # noqa: E402
 
 

@@ -16,7 +16,7 @@ def fast_mode() -> bool:
 
 @dataclass(frozen=True)
 class DataConfig:
-    """How a garment dataset and its UDF ground truth are built (see ``wordrobe_lite.dataset``)."""
+    """How a garment dataset and its UDF ground truth are built (see ``wordrobe_lite.data.dataset``)."""
 
     per_category: int = 8          # garments per category
     n_surface: int = 20_000        # on-surface queries (udf = 0)
@@ -59,7 +59,7 @@ class LatentConfig:
     """The garment latent space: DGCNN encoder, coarse/fine CBN decoders and their two-stage training.
 
     Architecture and loss weights follow DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe
-    (Srivastava et al., CVPR 2024); see ``wordrobe_lite.models`` and ``wordrobe_lite.train`` (notebook 01).
+    (Srivastava et al., CVPR 2024); see ``wordrobe_lite.latent.models`` and ``wordrobe_lite.latent.train`` (notebook 01).
     """
 
     latent_dim: int = 32                         # garment code size

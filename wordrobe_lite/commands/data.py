@@ -86,7 +86,7 @@ def _frame(args) -> int:
 
 def _make(args) -> int:
     from ..config import DataConfig
-    from ..dataset import info, make_dataset
+    from ..data.dataset import info, make_dataset
 
     cfg = DataConfig.preset(args.preset)
     ds = make_dataset(args.out, args.per_category, args.seed, categories=args.categories, workers=args.workers,
@@ -143,7 +143,7 @@ def format_info(s: dict) -> str:
 
 
 def _info(args) -> int:
-    from ..dataset import info
+    from ..data.dataset import info
 
     s = info(args.dir)
     print(json.dumps(s, indent=2, sort_keys=True) if args.json else format_info(s))
@@ -151,7 +151,7 @@ def _info(args) -> int:
 
 
 def _render(args) -> int:
-    from ..dataset import open_dataset
+    from ..data.dataset import open_dataset
 
     ds = open_dataset(args.dir)
     if args.max < 1:
@@ -168,7 +168,7 @@ def _render(args) -> int:
         for lst in by_cat.values():
             if lst and len(picked) < args.max:
                 picked.append(lst.pop(0))
-    from ..render import gallery
+    from ..viz.render import gallery
 
     items = [(e["id"], ds.mesh(e, coarse=args.coarse)) for e in picked]
     views = [_view(v) for v in args.views]

@@ -154,7 +154,7 @@ def _train_latent(args) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    from ..train import CHECKPOINT, train_latent
+    from ..latent.train import CHECKPOINT, train_latent
 
     train_latent(args.data, args.out, config, stage=args.stage, resume=args.resume, seed=args.seed,
                  progress=not args.no_progress, device=args.device)
@@ -172,7 +172,7 @@ def _evaluate_latent(args) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    from ..evaluate import evaluate_latent, write_result
+    from ..latent.evaluate import evaluate_latent, write_result
 
     if args.json is not None and Path(args.json).suffix.lower() != ".json":
         raise ValueError(f"--json must name a .json file, got {args.json}")
@@ -200,7 +200,7 @@ def _evaluate_latent(args) -> int:
 
 
 def _space(args):
-    from ..latent import LatentSpace
+    from ..latent.space import LatentSpace
 
     space = LatentSpace.pretrained() if args.model is None else LatentSpace.load(args.model)
     space.bf16 = bool(getattr(args, "bf16", False))
@@ -236,7 +236,7 @@ def _preview(items, path, args) -> None:
     """A labelled front/side picture of ``(label, mesh in canonical metres)`` items (skipped by --no-preview)."""
     if args.no_preview:
         return
-    from ..render import gallery
+    from ..viz.render import gallery
 
     print(f"wrote {gallery(items, path, size=192, ncols=min(len(items), 6))}")
 

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import builder, topology
+from . import builder
+from ..geometry import topology
 from .captions import captions as make_captions
 from .frame import frame
 from .params import apply_overrides, check_category, rng_for, sample_params

@@ -3,7 +3,7 @@
 `load_mesh_file` reads OBJ, PLY, GLB/GLTF, OFF and STL (trimesh) into one triangle mesh.  `align_to_canonical`
 brings it into the canonical frame of ``garments.frame`` (metres, Y up, floor at y = 0, body axis x = z = 0);
 `import_garments` writes aligned meshes with their UDF ground truth into the dataset format of
-``wordrobe_lite.dataset`` (``source: "import"``), so training and evaluation code reads them like generated ones.
+``wordrobe_lite.data.dataset`` (``source: "import"``), so training and evaluation code reads them like generated ones.
 
 Units (``units=``): "m", "dm", "cm" scale by 1, 0.1, 0.01.  "auto" infers them from the largest bounding-box
 extent E of the mesh (a garment is 0.15 to 2.2 m across): E <= 2.5 -> metres, 2.5 < E <= 25 -> decimetres (the
@@ -338,11 +338,11 @@ def import_garments(paths, out, frame: str = "auto", units: str = "auto", catego
     garment folder (mesh, coarse mesh, UDF ground truth, meta with the import ``report``) is written atomically
     and ``index.json`` last.  Entries have ``source: "import"`` and ``group``/``split`` (default
     "unseen"/"test"); ids are the file names, made unique.  Importing into an existing dataset requires the
-    same ``config``.  Returns the opened `wordrobe_lite.dataset.Dataset`.  Introduced in notebook 01.
+    same ``config``.  Returns the opened `wordrobe_lite.data.dataset.Dataset`.  Introduced in notebook 01.
     """
     from tqdm.auto import tqdm
 
-    from .. import dataset as D
+    from ..data import dataset as D
     from ..config import DataConfig
 
     config = config or DataConfig()

@@ -63,7 +63,7 @@ def preview_image(mesh, size: int = 256) -> np.ndarray:
     """Front, back, left and right views of a textured mesh side by side, labelled."""
     from PIL import Image, ImageDraw
 
-    from ..render import render_views
+    from ..viz.render import render_views
 
     names = ("front", "back", "left", "right")
     ims = render_views(mesh, views=names, size=size)

@@ -314,6 +314,6 @@ def gallery(items, out_path, views=("front", "side"), size=192, ncols=None) -> P
         for j, img in enumerate(render_views(mesh, views=views, size=(h, w))):
             canvas.paste(Image.fromarray(img), (x0 + j * w, y0 + label_h))
         draw.text((x0 + 4, y0 + 3), str(label), fill=(0, 0, 0))
-    from .fileio import write_png
+    from ..fileio import write_png
 
     return write_png(out_path, canvas)

@@ -9,7 +9,7 @@ Follows the protocol of WordRobe (Srivastava et al., CVPR 2024), Tables 1 and 4,
   CD in squared network units; the paper prints CD x 10^4), per category and overall (mean over garments).
 * **Interpolation smoothness** (Delta-area, Delta-volume): ``n_pairs`` random pairs of the evaluated garments and
   random ``alpha ~ U(0, 1)`` (seeded); the decoded garment at ``(1 - alpha) z_a + alpha z_b`` is compared with
-  the linear blend of the *decoded* endpoints' area / hole-filled volume (`wordrobe_lite.metrics.delta_area`),
+  the linear blend of the *decoded* endpoints' area / hole-filled volume (`wordrobe_lite.geometry.metrics.delta_area`),
   as fractions.  Decoded endpoints, not ground-truth meshes, so the number measures the latent space and not
   the reconstruction error.
 
@@ -56,7 +56,7 @@ def split_entries(dataset, split: str, per_category: int | None = None) -> list[
 
 
 def _as_space(model_or_run):
-    from .latent import LatentSpace
+    from .space import LatentSpace
 
     if isinstance(model_or_run, LatentSpace):
         return model_or_run
@@ -72,7 +72,7 @@ def _as_space(model_or_run):
 def _network(mesh):
     import trimesh
 
-    from .garments.frame import to_network
+    from ..garments.frame import to_network
 
     return trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
 
@@ -115,7 +115,7 @@ def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_sa
     is a mesh in canonical metres (``method="mesh"``) or projected points in network units (``"points"``,
     ``n_samples / 2`` of them at most; ``faces`` is then the point count).
     """
-    from .metrics import chamfer_distance, point_to_surface, sample_surface
+    from ..geometry.metrics import chamfer_distance, point_to_surface, sample_surface
 
     if method not in ("mesh", "points"):
         raise ValueError(f"method must be 'mesh' or 'points', got {method!r}")
@@ -123,7 +123,7 @@ def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_sa
     if method == "points":
         from scipy.spatial import cKDTree
 
-        from .udf import unsigned_distance
+        from ..data.udf import unsigned_distance
 
         pts = projected_points(space, z, n=n_samples, seed=seed, level=level)
         row = {"faces": int(len(pts)), "cd": None, "p2s": None}
@@ -148,7 +148,7 @@ def _mean_garment_errors(space, gt_meshes, garments, resolution, seed, n_samples
     A latent space that has learnt something reconstructs a garment better than this one fixed shape; the same
     surface samples (seed ``seed + i``) as the garment's own reconstruction.
     """
-    from .metrics import chamfer_distance, point_to_surface
+    from ..geometry.metrics import chamfer_distance, point_to_surface
 
     mean_mesh = space.decode(space.latent_mean, resolution=resolution, level=level)
     if not len(mean_mesh.faces):
@@ -182,8 +182,8 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
     """
     from tqdm.auto import tqdm
 
-    from .dataset import open_dataset
-    from .metrics import closed_volume, surface_area
+    from ..data.dataset import open_dataset
+    from ..geometry.metrics import closed_volume, surface_area
 
     if int(resolution) < 8:
         raise ValueError(f"resolution must be at least 8, got {resolution}")
@@ -279,6 +279,6 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
 
 def write_result(result: dict, path) -> Path:
     """Write an `evaluate_latent` result as sorted, indented JSON (atomically)."""
-    from .fileio import write_json
+    from ..fileio import write_json
 
     return write_json(path, result)

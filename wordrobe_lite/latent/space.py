@@ -45,7 +45,7 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
 
     import torch
 
-    from . import __version__, fileio
+    from .. import __version__, fileio
     from .train import read_checkpoint
 
     if dtype not in ("float16", "float32"):
@@ -72,7 +72,7 @@ DECODE_CHUNK = 4096
 
 @dataclass
 class LatentSpace:
-    """A trained `wordrobe_lite.models.GarmentUDF` (eval mode) with its config and latent statistics."""
+    """A trained `wordrobe_lite.latent.models.GarmentUDF` (eval mode) with its config and latent statistics."""
 
     model: object                 # GarmentUDF
     config: object                # LatentConfig
@@ -96,7 +96,7 @@ class LatentSpace:
 
     @classmethod
     def load(cls, run, device: str = "cpu") -> "LatentSpace":
-        """Load a run folder (or its ``checkpoint.pt``) of `wordrobe_lite.train.train_latent`, or a model file
+        """Load a run folder (or its ``checkpoint.pt``) of `wordrobe_lite.latent.train.train_latent`, or a model file
         written by `export_asset` (such as the shipped one)."""
         import torch
 
@@ -152,8 +152,8 @@ class LatentSpace:
         """Latent ``(L,)`` of a garment mesh in canonical metres (``config.n_points`` seeded surface points)."""
         import trimesh
 
-        from .garments.frame import to_network
-        from .udf import sample_surface
+        from ..garments.frame import to_network
+        from ..data.udf import sample_surface
 
         net = trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
         pts, _ = sample_surface(net, self.config.n_points, np.random.default_rng(int(seed)))
@@ -184,8 +184,8 @@ class LatentSpace:
         """Open mesh of latent ``z`` (MeshUDF extraction in the network cube), in canonical metres."""
         import trimesh
 
-        from .garments.frame import from_network
-        from .meshing import extract_mesh
+        from ..garments.frame import from_network
+        from ..meshing.meshudf import extract_mesh
 
         if int(resolution) < 8:
             raise ValueError(f"resolution must be at least 8, got {resolution}")

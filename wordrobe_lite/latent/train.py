@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fileio
-from .config import LatentConfig
+from .. import fileio
+from ..config import LatentConfig
 
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.jsonl"
@@ -134,7 +134,7 @@ class TrainSet:
     def __init__(self, data_dir, config: LatentConfig, stages=STAGES, progress: bool = False):
         from tqdm.auto import tqdm
 
-        from .dataset import open_dataset
+        from ..data.dataset import open_dataset
 
         self.dataset = open_dataset(data_dir)
         self.entries = self.dataset.select(group=config.group, split=config.split)
@@ -144,7 +144,7 @@ class TrainSet:
         self.ids = [e["id"] for e in self.entries]
         self.config = config
         dc = self.dataset.config
-        #: stored queries per group, in storage order: surface, one per Gaussian sigma, uniform (udf.py)
+        #: stored queries per group, in storage order: surface, one per Gaussian sigma, uniform (data/udf.py)
         self.group_sizes = [int(dc.n_surface), *(int(c) for c in dc.n_near), int(dc.n_uniform)]
         if config.query_mix and (len(config.query_mix) != len(self.group_sizes) or min(config.query_mix) < 0
                                  or not math.isclose(sum(config.query_mix), 1.0, abs_tol=1e-6)):
@@ -450,7 +450,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
     import torch.distributed as dist
     from tqdm.auto import tqdm
 
-    from . import __version__
+    from .. import __version__
     from .models import GarmentUDF
 
     config = LatentConfig.default() if config is None else config

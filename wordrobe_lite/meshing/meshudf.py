@@ -13,7 +13,7 @@ Conventions
   vertices along that axis (the other axes get as many cells as needed, rounded up so that
   coarse-to-fine evaluation can halve them; ``hi`` grows by less than a coarse voxel).
 * Gradients are the gradient of the UDF itself, ``grad udf``: unit vectors pointing *away*
-  from the surface (what :func:`wordrobe_lite.udf.unsigned_distance` returns).  The
+  from the surface (what :func:`wordrobe_lite.data.udf.unsigned_distance` returns).  The
   direction towards the surface is ``-grad udf``.  A ``grad_fn`` with the opposite
   convention is detected from the grid values and flipped, with a warning.
 * The UDF may be a numpy callable or a torch callable / ``torch.nn.Module`` (numpy or torch
@@ -572,7 +572,7 @@ def _face_filter(f: _Function, verts, faces, h: float, thresh_voxels: float):
 
 
 def _cleanup(mesh: trimesh.Trimesh, h: float, info: MeshingInfo) -> trimesh.Trimesh:
-    from wordrobe_lite.metrics import _boundary_loops, _face_components
+    from ..geometry.metrics import _boundary_loops, _face_components
 
     n0 = len(mesh.faces)
     # merge (near-)coincident vertices first: merging can make faces degenerate
@@ -605,7 +605,7 @@ def _cleanup(mesh: trimesh.Trimesh, h: float, info: MeshingInfo) -> trimesh.Trim
 
 def _smooth_boundary(mesh: trimesh.Trimesh, lam: float, iterations: int) -> trimesh.Trimesh:
     """Laplacian smoothing of boundary vertices along the boundary only (MeshUDF post-process)."""
-    from wordrobe_lite.metrics import _boundary_edges
+    from ..geometry.metrics import _boundary_edges
 
     be = _boundary_edges(mesh)
     if len(be) == 0 or iterations <= 0:

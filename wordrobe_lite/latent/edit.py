@@ -5,7 +5,7 @@ WordRobe (Srivastava et al., CVPR 2024, §3.1) trains the garment latent space w
 makes the operations here meaningful:
 
 * straight-line (or spherical) **interpolation** between two garment codes, the paper's interpolation study
-  (Δarea / Δvolume along the path, `wordrobe_lite.metrics.delta_area` / `delta_volume`);
+  (Δarea / Δvolume along the path, `wordrobe_lite.geometry.metrics.delta_area` / `delta_volume`);
 * **traversal** of one dimension around a code, in units of that dimension's training standard deviation;
 * **top-k editing**: change only the ``k`` dimensions that differ most between a code and a target code, the
   operation behind WordRobe's CLIP-arithmetic editing (notebook 05): with decorrelated dimensions, the few
@@ -187,10 +187,10 @@ class LatentStatistics:
 def latent_statistics(codes) -> LatentStatistics:
     """Mean, std, covariance and off-diagonal energy of ``codes`` ``(N, L)``, N >= 2 (notebook 02).
 
-    The covariance and its off-diagonal energy come from `wordrobe_lite.metrics` (the diagnostics of the
+    The covariance and its off-diagonal energy come from `wordrobe_lite.geometry.metrics` (the diagnostics of the
     paper's L_latent, which pushes the covariance towards the identity).
     """
-    from . import metrics
+    from ..geometry import metrics
 
     z = np.asarray(codes.detach().cpu().numpy() if hasattr(codes, "detach") else codes, dtype=np.float64)
     if z.ndim != 2 or z.shape[0] < 2 or z.shape[1] < 1:

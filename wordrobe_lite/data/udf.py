@@ -8,7 +8,7 @@
   fixed transform: no per-garment rescaling).
 * `coarse_mesh`: the coarse ground truth used by DrapeNet/WordRobe's first training stage: decimate, then
   Laplacian-smooth (Taubin's non-shrinking variant by default).
-* `ground_truth`: all arrays of one garment's ``udf.npz`` (see ``wordrobe_lite.dataset``).
+* `ground_truth`: all arrays of one garment's ``udf.npz`` (see ``wordrobe_lite.data.dataset``).
 """
 from __future__ import annotations
 
@@ -204,7 +204,7 @@ def ground_truth(mesh, config, rng: np.random.Generator, coarse=None) -> tuple[d
     """
     import trimesh
 
-    from .garments.frame import to_network
+    from ..garments.frame import to_network
 
     if coarse is None:
         coarse = coarse_mesh(mesh, config.coarse_faces, config.coarse_smooth_iters)

@@ -1,6 +1,6 @@
-"""Jupyter widgets that wire sliders to the pure functions of `wordrobe_lite.edit` (notebook 02).
+"""Jupyter widgets that wire sliders to the pure functions of `wordrobe_lite.latent.edit` (notebook 02).
 
-The math lives in `wordrobe_lite.edit` (interpolation) and `wordrobe_lite.latent` (decoding); a widget only
+The math lives in `wordrobe_lite.latent.edit` (interpolation) and `wordrobe_lite.latent` (decoding); a widget only
 connects a slider to them and shows the rendered result.  `interpolation_frame` gives the same image without
 any widget (scripts, tests, static notebooks).  ipywidgets is imported only when a widget is built.
 """
@@ -16,7 +16,7 @@ def _ipywidgets():
         import ipywidgets
     except ImportError as exc:  # pragma: no cover - ipywidgets is a declared dependency
         raise ImportError("the interpolation slider needs ipywidgets; install it with `pip install ipywidgets` "
-                          "(or use wordrobe_lite.widgets.interpolation_frame for a static image)") from exc
+                          "(or use wordrobe_lite.viz.widgets.interpolation_frame for a static image)") from exc
     return ipywidgets
 
 
@@ -43,7 +43,8 @@ def interpolation_frame(space, z_a, z_b, alpha: float, resolution: int = 64, siz
     `render.render_views`, views side by side.  A code that decodes to an empty mesh gives a white frame with
     a grey rule instead of an error, so a slider never breaks.  Introduced in notebook 02.
     """
-    from . import edit, render
+    from ..latent import edit
+    from . import render
 
     _check_space(space)
     views = tuple(views)
@@ -66,7 +67,7 @@ class InterpolationSlider:
 
     def __init__(self, space, z_a, z_b, resolution: int = 64, size=192, views=("front", "side"),
                  steps: int = 10, mode: str = "linear", continuous_update: bool = False):
-        from . import edit
+        from ..latent import edit
 
         _check_space(space)
         if int(steps) < 1:
@@ -93,7 +94,7 @@ class InterpolationSlider:
         return self._cache[key]
 
     def _show(self, alpha: float) -> None:
-        from .fileio import png_bytes
+        from ..fileio import png_bytes
 
         self.image.value = png_bytes(self.frame(alpha))
         self.label.value = f"alpha = {float(alpha):.2f}: {1 - float(alpha):.0%} garment A, {float(alpha):.0%} garment B"

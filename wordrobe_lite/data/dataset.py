@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fileio
-from .config import DataConfig
+from .. import fileio
+from ..config import DataConfig
 
 FORMAT = "wordrobe_lite.dataset"
 VERSION = 1
@@ -97,7 +97,7 @@ def _jsonable(x):
 
 
 def _package_version() -> str:
-    from . import __version__
+    from .. import __version__
 
     return __version__
 
@@ -171,7 +171,7 @@ def write_garment(root: Path, entry: dict, mesh, config: DataConfig, rng: np.ran
 
 def _build_job(job: dict) -> dict:
     """Generate and write one procedural garment (runs in a worker process)."""
-    from . import garments
+    from .. import garments
 
     g = garments.generate(job["category"], job["seed"], arm_angle_deg=job["arm_angle_deg"])
     entry = {k: job[k] for k in ("id", "category", "group", "split", "seed", "path", "index",
@@ -216,7 +216,7 @@ def _prepare_out(root: Path, overwrite: bool) -> None:
 
 def write_index(root: Path, seed: int, config: dict, entries: list[dict], extra: dict | None = None) -> Path:
     """Write ``root/index.json`` atomically (garments in the given order)."""
-    from .garments.frame import frame
+    from ..garments.frame import frame
 
     index = {"format": FORMAT, "version": VERSION, "package_version": _package_version(), "seed": int(seed),
              "config": config, "frame": frame().to_dict(), "garments": entries}
@@ -236,7 +236,7 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
     skips complete garments; a folder built with another seed/config raises ValueError unless
     ``overwrite=True`` (which deletes it first).  Introduced in notebook 00.
     """
-    from . import garments
+    from .. import garments
 
     root = Path(out)
     per_category = int(per_category)
@@ -251,7 +251,7 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     workers = max(1, int(workers))
-    from .garments.frame import frame
+    from ..garments.frame import frame
 
     frame(arm_angle_deg)  # validates the angle
     cfg = config_dict(config, per_category=per_category)

@@ -78,7 +78,7 @@ def chamfer_distance(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, n: int = 
 def point_to_surface(mesh_pred: trimesh.Trimesh, mesh_gt: trimesh.Trimesh, n: int = P2S_SAMPLES,
                      seed: int = 0) -> float:
     """Mean distance from ``n`` points sampled on ``mesh_pred`` to the exact surface of ``mesh_gt``."""
-    from .udf import unsigned_distance
+    from ..data.udf import unsigned_distance
 
     p = sample_surface(_check_mesh(mesh_pred, "mesh_pred"), n, seed)
     d, _ = unsigned_distance(_check_mesh(mesh_gt, "mesh_gt"), p)

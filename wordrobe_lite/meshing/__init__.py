@@ -1,0 +1,10 @@
+"""UDF -> open triangle mesh, MeshUDF style (notebook 01).
+
+The implementation lives in `wordrobe_lite.meshing.meshudf` (grid evaluation, pseudo-signs, marching cubes on
+candidate cubes, face filter, cleanup); its public names are re-exported here.
+"""
+from .meshudf import (CANDIDATE_MAX_VOXELS, CANDIDATE_MEAN_VOXELS, FILTER_VOXELS, REFINE_VOXELS, START_RESOLUTION,
+                      MeshingInfo, extract_mesh, grid_points)
+
+__all__ = ["CANDIDATE_MAX_VOXELS", "CANDIDATE_MEAN_VOXELS", "FILTER_VOXELS", "REFINE_VOXELS", "START_RESOLUTION",
+           "MeshingInfo", "extract_mesh", "grid_points"]
