@@ -62,7 +62,7 @@ def main(argv=None) -> None:
     name, mesh = _garment()
     net = trimesh.Trimesh(to_network(mesh.vertices), mesh.faces, process=False)
     rng = np.random.default_rng(0)
-    q = udf.sample_udf(net, udf.SampleCounts(args.queries // 2, (args.queries // 6,) * 3, args.queries // 4), rng)
+    q = udf.sample_udf(net, {"n_surface": args.queries // 2, "n_near": (args.queries // 6,) * 3, "n_uniform": args.queries // 4}, rng)
     pts = q["queries"][rng.permutation(len(q["queries"]))][: args.queries]
 
     udf.unsigned_distance(net, pts[:1000])  # warm up

@@ -15,7 +15,8 @@ Variants (names as in the result files):
   jointly in ONE stage directly on the fine ground truth (the loss on the fine output, with L_latent); no coarse
   ground truth, no freezing.  It gets all the epochs of the two stages of ``ours``.
 * ``ours_unbiased``: ``ours`` with L_latent estimated without small-batch bias (``latent_estimator =
-  "unbiased"``, the package's default and the shipped model's; ``losses.latent_loss``), trained in fp32.
+  "unbiased"``, an option; the package's default and the shipped model's is the paper's "batch" formula;
+  ``wordrobe_lite.latent.losses.latent_loss``), trained in fp32.
 * ``no_latent_norm``: ``ours`` without the BatchNorm on the encoder's pooled code (``LatentConfig.latent_norm``, our
   addition to DrapeNet's encoder, which every other variant and the shipped model use).
 * ``drapenet_like``: a DrapeNet-style autoencoder: encoder + a single decoder trained on the fine ground truth
@@ -50,7 +51,7 @@ def variant_config(name: str, base=None):
     changes = {
         "ours": {},
         "no_latent_norm": {"latent_norm": False},
-        # the package's default L_latent; fp32 because it was trained on a CPU without bf16 units (precision only)
+        # an optional L_latent estimator (the default is 'batch'); fp32 because it was trained on a CPU without bf16 units (precision only)
         "ours_unbiased": {"latent_estimator": "unbiased", "bf16": False},
         "no_grad": {"lambda_grad": 0.0},
         "no_latent": {"lambda_latent": 0.0},
@@ -63,7 +64,7 @@ def variant_config(name: str, base=None):
 
 
 def _finished(run: Path, config) -> bool:
-    from wordrobe_lite.latent.train import CHECKPOINT, read_checkpoint
+    from wordrobe_lite.latent.checkpoint import CHECKPOINT, read_checkpoint
 
     if not (run / CHECKPOINT).is_file():
         return False
@@ -77,7 +78,8 @@ def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
     """Train (or resume / skip) and evaluate one variant; returns its result rows."""
     from wordrobe_lite import fileio
     from wordrobe_lite.latent.evaluate import evaluate_latent, write_result
-    from wordrobe_lite.latent.train import CHECKPOINT, train_latent
+    from wordrobe_lite.latent.checkpoint import CHECKPOINT
+    from wordrobe_lite.latent.train import train_latent
 
     config = variant_config(name)
     run = out / name
@@ -233,7 +235,7 @@ DEFINITIONS = {
                       "False`): the paper's encoder.",
     "no_latent": "`ours` with lambda_latent = 0.",
     "ours_unbiased": "`ours` with L_latent = an unbiased estimate of the population ||cov(Z) - I||^2 "
-                     "(`LatentConfig.latent_estimator = \"unbiased\"`, the package default) instead of the "
+                     "(`LatentConfig.latent_estimator = \"unbiased\"`, an option; not the default) instead of the "
                      "batch's ||cov - I||^2; trained in fp32 (no bf16 units on that CPU).",
     "single_stage": "Ours*: the same encoder + coarse + residual fine decoders trained jointly in one stage, the loss "
                     "(L_dist + 0.3 L_grad + 0.2 L_latent) on the fine output against the fine GT only; all epochs.",

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from wordrobe_lite.latent import edit
-from wordrobe_lite.geometry import metrics
 
 
 @pytest.fixture
@@ -129,7 +128,7 @@ def test_latent_statistics_matches_metrics_and_detects_correlation():
     white = rng.standard_normal((4000, 4))
     s = edit.latent_statistics(white)
     assert s.n == 4000
-    np.testing.assert_allclose(s.covariance, metrics.latent_covariance(white))
+    np.testing.assert_allclose(s.covariance, edit.latent_covariance(white))
     np.testing.assert_allclose(s.std ** 2, s.variance)
     np.testing.assert_allclose(s.mean, white.mean(0))
     assert s.off_diagonal_energy < 0.01

@@ -11,6 +11,7 @@ import pytest
 from wordrobe_lite import garments
 from wordrobe_lite.garments import body, captions, params
 from wordrobe_lite.geometry import topology
+from wordrobe_lite.geometry.mesh import face_areas
 from wordrobe_lite.garments.frame import frame, to_network
 
 EXPECTED_LOOPS = {
@@ -53,7 +54,7 @@ def test_topology_of_every_category(batch, category):
     assert 5_000 <= len(m.faces) <= 20_000
     f = np.asarray(m.faces)
     assert np.all((f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2]))
-    assert topology.face_areas(np.asarray(m.vertices), f).min() > 1e-10
+    assert face_areas(np.asarray(m.vertices), f).min() > 1e-10
 
 
 def test_garments_stay_outside_the_body(batch):

@@ -9,7 +9,8 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from wordrobe_lite.meshing import extract_mesh
-from wordrobe_lite.geometry.metrics import _boundary_loops, _face_components, sample_surface
+from wordrobe_lite.geometry.mesh import sample_surface
+from wordrobe_lite.geometry.topology import boundary_loops as _boundary_loops, face_components
 
 RES = 64
 H = 2.0 / RES  # voxel size in the default bounds [-1, 1]^3
@@ -162,7 +163,7 @@ class TwoSheets:
 
 
 def _n_components(mesh):
-    return len(np.unique(_face_components(mesh)))
+    return len(np.unique(face_components(mesh, "edge")))
 
 
 def _check_surface(mesh, shape, h):
@@ -173,11 +174,11 @@ def _check_surface(mesh, shape, h):
     assert len(loops) == shape.loops, [len(loop) for loop in loops]
     assert _n_components(mesh) == shape.components
     # mesh -> truth: vertices and samples on the faces
-    pts = np.vstack([mesh.vertices, sample_surface(mesh, 20000, seed=1)])
+    pts = np.vstack([mesh.vertices, sample_surface(mesh, 20000, 1)[0]])
     assert shape.udf(pts).max() < h
     # truth -> mesh, away from the (receding) open boundary
     truth = shape.sample(20000, np.random.default_rng(0), margin=1.5 * h)
-    dense = np.vstack([mesh.vertices, sample_surface(mesh, 200000, seed=2)])
+    dense = np.vstack([mesh.vertices, sample_surface(mesh, 200000, 2)[0]])
     assert cKDTree(dense).query(truth)[0].max() < h
 
 

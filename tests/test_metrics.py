@@ -6,6 +6,9 @@ import pytest
 import trimesh
 
 from wordrobe_lite.geometry import metrics as M
+from wordrobe_lite.geometry.mesh import sample_surface
+from wordrobe_lite.geometry.topology import boundary_loops
+from wordrobe_lite.latent import edit
 
 
 def _grid_sheet(width=1.0, height=1.0, n=20, z=0.0):
@@ -48,9 +51,9 @@ def _hemisphere(radius=0.7, sections=128, rings=32):
 
 def test_sampling_is_deterministic_and_uniform():
     sheet = _grid_sheet(2.0, 1.0)
-    a = M.sample_surface(sheet, 5000, seed=3)
-    b = M.sample_surface(sheet, 5000, seed=3)
-    c = M.sample_surface(sheet, 5000, seed=4)
+    a = sample_surface(sheet, 5000, 3)[0]
+    b = sample_surface(sheet, 5000, 3)[0]
+    c = sample_surface(sheet, 5000, 4)[0]
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     assert abs(a[:, 0].mean() - 1.0) < 0.03 and abs(a[:, 1].mean() - 0.5) < 0.02
     assert np.all((a[:, 0] >= 0) & (a[:, 0] <= 2) & (a[:, 1] >= 0) & (a[:, 1] <= 1))
@@ -86,7 +89,7 @@ def test_closed_volume_of_open_cylinder_and_hemisphere():
     r, length, n = 0.5, 1.2, 128
     cyl = _open_cylinder(r, length, n)
     polygon_area = 0.5 * n * r**2 * np.sin(2 * np.pi / n)
-    assert len(M._boundary_loops(cyl)) == 2
+    assert len(boundary_loops(cyl)) == 2
     assert M.closed_volume(cyl) == pytest.approx(polygon_area * length, rel=1e-9)
     assert M.closed_volume(cyl) == pytest.approx(np.pi * r**2 * length, rel=2e-3)
     # winding does not matter, nor do a few faces with inconsistent winding
@@ -97,7 +100,7 @@ def test_closed_volume_of_open_cylinder_and_hemisphere():
     assert M.closed_volume(trimesh.Trimesh(cyl.vertices, mixed_faces, process=False)) == pytest.approx(
         M.closed_volume(cyl), rel=1e-9)
     hemi = _hemisphere(0.7)
-    assert len(M._boundary_loops(hemi)) == 1
+    assert len(boundary_loops(hemi)) == 1
     assert M.closed_volume(hemi) == pytest.approx(2 / 3 * np.pi * 0.7**3, rel=0.01)
     assert M.closed_volume(trimesh.Trimesh()) == 0.0
     # a closed mesh is its own volume
@@ -124,19 +127,19 @@ def test_delta_area_and_volume_of_linear_blends():
 def test_covariance_diagnostics_on_known_matrices():
     rng = np.random.default_rng(0)
     z = rng.normal(size=(500, 4)) * np.array([1.0, 2.0, 0.5, 3.0])
-    cov = M.latent_covariance(z)
+    cov = edit.latent_covariance(z)
     assert np.allclose(cov, np.cov(z, rowvar=False))
-    assert np.allclose(M.per_dimension_variance(z), np.diag(cov))
-    assert M.off_diagonal_energy(np.eye(5)) == 0.0
-    assert M.off_diagonal_energy(np.diag([1.0, 2.0, 3.0])) == 0.0
-    assert M.off_diagonal_energy(np.ones((2, 2))) == pytest.approx(0.5)
-    assert M.off_diagonal_energy(np.array([[2.0, 1.0], [1.0, 2.0]])) == pytest.approx(2 / 10)
-    assert M.off_diagonal_energy(np.zeros((3, 3))) == 0.0
+    assert np.allclose(edit.per_dimension_variance(z), np.diag(cov))
+    assert edit.off_diagonal_energy(np.eye(5)) == 0.0
+    assert edit.off_diagonal_energy(np.diag([1.0, 2.0, 3.0])) == 0.0
+    assert edit.off_diagonal_energy(np.ones((2, 2))) == pytest.approx(0.5)
+    assert edit.off_diagonal_energy(np.array([[2.0, 1.0], [1.0, 2.0]])) == pytest.approx(2 / 10)
+    assert edit.off_diagonal_energy(np.zeros((3, 3))) == 0.0
     # perfectly correlated dimensions: covariance [[1, 1], [1, 1]] -> half off the diagonal
     x = rng.normal(size=1000)
-    assert M.off_diagonal_energy(M.latent_covariance(np.stack([x, x], 1))) == pytest.approx(0.5)
+    assert edit.off_diagonal_energy(edit.latent_covariance(np.stack([x, x], 1))) == pytest.approx(0.5)
     torch = pytest.importorskip("torch")
-    assert np.allclose(M.latent_covariance(torch.as_tensor(z)), cov)
+    assert np.allclose(edit.latent_covariance(torch.as_tensor(z)), cov)
 
 
 def test_bad_inputs_raise_clear_errors():
@@ -145,11 +148,11 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="trimesh"):
         M.point_to_surface(np.zeros((3, 3)), _grid_sheet())
     with pytest.raises(ValueError, match=r"\(N, D\)"):
-        M.latent_covariance(np.zeros(5))
+        edit.latent_covariance(np.zeros(5))
     with pytest.raises(ValueError, match="square"):
-        M.off_diagonal_energy(np.zeros((2, 3)))
+        edit.off_diagonal_energy(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="samples"):
-        M.sample_surface(_grid_sheet(), 0)
+        M.chamfer_distance(_grid_sheet(), _grid_sheet(), n=0)
 
 
 def test_metrics_on_an_extracted_mesh():

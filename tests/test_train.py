@@ -97,7 +97,8 @@ def test_unbiased_latent_loss_does_not_reward_shrinking_small_batches():
 
 # ----------------------------------------------------------------------------------------------- training
 def test_two_stage_training_writes_run_and_learns(data_dir, tmp_path):
-    from wordrobe_lite.latent.train import read_checkpoint, train_latent
+    from wordrobe_lite.latent.checkpoint import read_checkpoint
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=12, epochs_fine=2)
     events = []
@@ -189,13 +190,14 @@ def test_run_folder_errors(data_dir, tmp_path):
     # resuming a finished run with more epochs trains on; the finished run itself is left as it was
     more = dataclasses.replace(cfg, epochs_coarse=2)
     train_latent(data_dir, tmp_path / "run", more, resume=True, progress=False)
-    from wordrobe_lite.latent.train import read_checkpoint
+    from wordrobe_lite.latent.checkpoint import read_checkpoint
 
     assert read_checkpoint(tmp_path / "run")["epoch"] == 2
 
 
 def test_bf16_autocast_trains(data_dir, tmp_path):
-    from wordrobe_lite.latent.train import read_checkpoint, train_latent
+    from wordrobe_lite.latent.checkpoint import read_checkpoint
+    from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(TINY, epochs_coarse=1, epochs_fine=1, bf16=True)
     train_latent(data_dir, tmp_path / "run", cfg, progress=False)
@@ -223,7 +225,7 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
     import torch.multiprocessing as mp
 
-    from wordrobe_lite.latent.train import read_checkpoint
+    from wordrobe_lite.latent.checkpoint import read_checkpoint
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -244,7 +246,7 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
 
 def test_learning_rate_schedule_is_a_pure_function_of_the_step():
-    from wordrobe_lite.latent.train import _check_config, learning_rate
+    from wordrobe_lite.latent.train import learning_rate
 
     cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1)
     lrs = [learning_rate(cfg, s, 50) for s in range(50)]
@@ -254,11 +256,11 @@ def test_learning_rate_schedule_is_a_pure_function_of_the_step():
     flat = dataclasses.replace(cfg, lr_schedule="constant")
     assert {learning_rate(flat, s, 50) for s in range(50)} == {1e-3}
     with pytest.raises(ValueError, match="lr_schedule"):
-        _check_config(dataclasses.replace(cfg, lr_schedule="linear"))
+        (dataclasses.replace(cfg, lr_schedule="linear"))
     with pytest.raises(ValueError, match="lr_final"):
-        _check_config(dataclasses.replace(cfg, lr_final=2.0))
+        (dataclasses.replace(cfg, lr_final=2.0))
     with pytest.raises(ValueError, match="bn_calibration_every"):
-        _check_config(dataclasses.replace(cfg, bn_calibration_every=0))
+        (dataclasses.replace(cfg, bn_calibration_every=0))
 
 
 def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):

@@ -105,7 +105,7 @@ def test_unsigned_distance_validates_inputs():
 
 def test_sample_udf_counts_ranges_clip_and_determinism():
     mesh = _open_hemisphere()
-    counts = udf.SampleCounts(n_surface=500, n_near=(400, 300, 200), n_uniform=600)
+    counts = {"n_surface": 500, "n_near": (400, 300, 200), "n_uniform": 600}
     s = udf.sample_udf(mesh, counts, np.random.default_rng(3))
     q, u, g = s["queries"], s["udf"], s["grad"]
     assert q.shape == (2000, 3) and u.shape == (2000,) and g.shape == (2000, 3)

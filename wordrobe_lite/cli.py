@@ -9,9 +9,9 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import data, latent, texture
+from .commands import data, evaluate, latent, texture, train
 
-GROUPS = (data, latent, texture)
+GROUPS = (data, train, evaluate, latent, texture)
 
 
 def build_parser() -> argparse.ArgumentParser:

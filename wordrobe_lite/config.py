@@ -1,12 +1,25 @@
-"""Configuration dataclasses with presets, and fast mode.
+"""Every configuration dataclass of the package, with its presets, and fast mode (notebooks 00, 01 and 04).
 
-Each config has three presets: ``tiny()`` (CI and ``WORDROBE_FAST=1``: seconds), ``default()`` (a laptop CPU)
-and ``paper()`` (the paper's sizes, for a GPU).  Notebooks choose with ``preset(fast_mode())``.
+* `DataConfig` (dataset and UDF ground truth, notebook 00), `LatentConfig` (latent space and its training,
+  notebook 01), `TextureConfig` (texturing, notebook 04).
+* Every config has the presets `PRESETS`: ``tiny()`` (CI and ``WORDROBE_FAST=1``: seconds), ``default()`` (a
+  laptop CPU) and ``paper()`` (the paper's sizes, for a GPU); a config may add named extras (``EXTRA_PRESETS``,
+  e.g. ``LatentConfig.ablation()``).  ``Cls.preset(name)`` knows all of them, ``Cls.preset_names()`` lists them.
+  Notebooks choose with ``Cls.preset(preset_name())``: ``"tiny"`` in fast mode, else ``"default"``.
+* ``cfg.to_dict()`` gives plain JSON values (tuples become lists); ``Cls.from_dict(d)`` is its inverse
+  (``strict=True`` refuses unknown keys, so a newer file is not misread silently).
+* Values are checked when a config is built (``__post_init__``): a bad value raises ValueError naming the field.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
+
+#: The presets every config has.
+PRESETS = ("tiny", "default", "paper")
+#: Frame presets of imported meshes (`wordrobe_lite.garments.io.align_to_canonical`).
+FRAME_PRESETS = ("auto", "canonical", "korosteleva", "makehuman", "smpl")
 
 
 def fast_mode() -> bool:
@@ -14,8 +27,56 @@ def fast_mode() -> bool:
     return os.environ.get("WORDROBE_FAST", "").strip().lower() in {"1", "true", "yes", "on"}
 
 
+def preset_name(fast: bool | None = None) -> str:
+    """The preset notebooks use: ``"tiny"`` in fast mode (``fast=None`` reads `fast_mode`), else ``"default"``."""
+    return "tiny" if (fast_mode() if fast is None else fast) else "default"
+
+
+class _Presets:
+    """Preset lookup and dict conversion shared by every config dataclass."""
+
+    #: named presets beyond `PRESETS` (classmethods of the same name)
+    EXTRA_PRESETS: tuple = ()
+    #: fields added after files were first written, with the value that reproduces what older files meant
+    LEGACY_DEFAULTS: dict = {}
+
+    @classmethod
+    def preset_names(cls) -> tuple:
+        return PRESETS + tuple(cls.EXTRA_PRESETS)
+
+    @classmethod
+    def preset(cls, name: str):
+        """The preset called ``name`` (one of `preset_names`), with an error listing the valid ones."""
+        names = cls.preset_names()
+        if name not in names:
+            raise ValueError(f"unknown preset {name!r} for {cls.__name__}; choose one of {', '.join(names)}")
+        return getattr(cls, name)()
+
+    def to_dict(self, **overrides) -> dict:
+        """Plain JSON values (tuples become lists), with ``overrides`` applied."""
+        d = dataclasses.asdict(dataclasses.replace(self, **overrides) if overrides else self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict, strict: bool = True):
+        """Inverse of `to_dict`.  Missing fields of `LEGACY_DEFAULTS` take their legacy value; unknown keys raise
+        with ``strict=True`` and are ignored otherwise."""
+        d = {**cls.LEGACY_DEFAULTS, **dict(d)}
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown and strict:
+            raise ValueError(f"{cls.__name__} has no fields {unknown}; the file was written by a newer wordrobe_lite")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in names})
+
+
+def _at_least(cfg, minimum: int, *names: str) -> None:
+    for name in names:
+        if int(getattr(cfg, name)) < minimum:
+            raise ValueError(f"{type(cfg).__name__}.{name} must be >= {minimum}, got {getattr(cfg, name)}")
+
+
 @dataclass(frozen=True)
-class DataConfig:
+class DataConfig(_Presets):
     """How a garment dataset and its UDF ground truth are built (see ``wordrobe_lite.data.dataset``)."""
 
     per_category: int = 8          # garments per category
@@ -41,21 +102,29 @@ class DataConfig:
         return cls(per_category=100, n_surface=50_000, n_near=(50_000, 50_000, 25_000), n_uniform=25_000,
                    n_points=20_000, coarse_faces=3_000)
 
-    @classmethod
-    def preset(cls, name: str) -> "DataConfig":
-        return _preset(cls, name)
+    def __post_init__(self):
+        _at_least(self, 0, "per_category", "n_surface", "n_uniform", "n_points", "coarse_smooth_iters")
+        if len(self.n_near) != 3 or min(int(c) for c in self.n_near) < 0:
+            raise ValueError(f"DataConfig.n_near needs one count >= 0 per sigma (0.003, 0.01, 0.1), got {self.n_near}")
+        if int(self.coarse_faces) < 4:
+            raise ValueError(f"DataConfig.coarse_faces must be >= 4, got {self.coarse_faces}")
+        if not 0.0 <= float(self.test_fraction) < 1.0:
+            raise ValueError(f"DataConfig.test_fraction is a share in [0, 1), got {self.test_fraction}")
+
+    @property
+    def n_queries(self) -> int:
+        """UDF queries per garment and ground truth (surface + Gaussian offsets + uniform)."""
+        return int(self.n_surface) + sum(int(c) for c in self.n_near) + int(self.n_uniform)
 
 
-def _preset(cls, name: str):
-    """Look up a preset by name, with an error listing the valid ones."""
-    names = ("tiny", "default", "paper")
-    if name not in names:
-        raise ValueError(f"unknown preset {name!r} for {cls.__name__}; choose one of {', '.join(names)}")
-    return getattr(cls, name)()
+#: learning-rate schedules of `LatentConfig.lr_schedule`
+LR_SCHEDULES = ("cosine", "constant")
+#: training stages (`wordrobe_lite.latent.train`)
+STAGES = ("coarse", "fine")
 
 
 @dataclass(frozen=True)
-class LatentConfig:
+class LatentConfig(_Presets):
     """The garment latent space: DGCNN encoder, coarse/fine CBN decoders and their two-stage training.
 
     Architecture and loss weights follow DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe
@@ -100,6 +169,37 @@ class LatentConfig:
     stage1_target: str = "coarse"                # ground truth stage 1 fits: "coarse" (WordRobe) or "fine"
     single_stage: bool = False                   # Ours*: ONE stage trains encoder + both decoders on the fine GT
 
+    EXTRA_PRESETS = ("ablation",)
+    # fields added later, with the value that reproduces what older checkpoints trained
+    LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
+                       "latent_estimator": "batch"}
+
+    def __post_init__(self):
+        _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
+                  "queries_per_garment")
+        _at_least(self, 0, "epochs_coarse", "epochs_fine", "n_freqs")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"LatentConfig.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, got {self.lr_schedule!r}")
+        if not 0.0 <= float(self.lr_final) <= 1.0:
+            raise ValueError(f"LatentConfig.lr_final is a fraction of lr in [0, 1], got {self.lr_final}")
+        if int(self.bn_calibration_every) < 1:
+            raise ValueError(f"LatentConfig.bn_calibration_every must be >= 1, got {self.bn_calibration_every}")
+        if self.latent_norm and self.batch_size < 6:
+            raise ValueError(f"LatentConfig.latent_norm normalises each batch of codes, which needs batch_size >= 6 "
+                             f"(got {self.batch_size}); raise batch_size or set latent_norm=False")
+        if self.latent_estimator not in ("batch", "unbiased"):
+            raise ValueError(f"LatentConfig.latent_estimator must be 'batch' or 'unbiased', got {self.latent_estimator!r}")
+        if self.latent_estimator == "unbiased" and self.lambda_latent > 0 and self.batch_size < 4:
+            raise ValueError(f"LatentConfig.latent_estimator='unbiased' needs batch_size >= 4 (got {self.batch_size}); "
+                             "raise batch_size or set latent_estimator='batch'")
+        if self.k > self.n_points:
+            raise ValueError(f"LatentConfig.k = {self.k} exceeds n_points = {self.n_points}")
+        if self.stage1_target not in STAGES:
+            raise ValueError(f"LatentConfig.stage1_target must be 'coarse' or 'fine', got {self.stage1_target!r}")
+        if self.single_stage and self.epochs_fine != 0:
+            raise ValueError("LatentConfig.single_stage trains everything in stage 1: set epochs_fine = 0 "
+                             f"(got {self.epochs_fine}) and give its budget to epochs_coarse")
+
     @classmethod
     def tiny(cls) -> "LatentConfig":
         return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder_width=64, decoder_blocks=2,
@@ -132,6 +232,34 @@ class LatentConfig:
         """
         return cls(queries_per_garment=512, epochs_coarse=40, epochs_fine=15, bf16=True, latent_estimator="batch")
 
+
+@dataclass(frozen=True)
+class TextureConfig(_Presets):
+    """Sizes of the texturing pipeline (`wordrobe_lite.texture.pipeline.texture_mesh`, notebook 04); the
+    ``resolution`` argument of `texture_mesh` overrides the texture size."""
+
+    resolution: int = 1024        # texture is resolution x resolution
+    view_size: int = 512          # pixel height of one view in the composite (front|back is view_size x 2 view_size)
+    padding: int = 4              # texels between UV charts (xatlas)
+    n_views: int = 8              # steps (generated views) of the multiview baseline
+    n_azimuths: int = 12          # multiview candidates: n_azimuths x elevations (Text2Tex: 36 candidates)
+    elevations: tuple = (-20.0, 10.0, 40.0)
+    refine_views: int = 0         # multiview refinement views after the K steps (Text2Tex's refinement)
+    max_faces: int = 500_000      # larger meshes are refused (decimate first)
+
+    def __post_init__(self):
+        _at_least(self, 1, "resolution", "view_size", "n_views", "n_azimuths", "max_faces")
+        _at_least(self, 0, "padding", "refine_views")
+
     @classmethod
-    def preset(cls, name: str) -> "LatentConfig":
-        return _preset(cls, name)
+    def tiny(cls) -> "TextureConfig":
+        return cls(resolution=256, view_size=128, padding=2, n_views=8)
+
+    @classmethod
+    def default(cls) -> "TextureConfig":
+        return cls()
+
+    @classmethod
+    def paper(cls) -> "TextureConfig":
+        # Text2Tex: 36 candidate views, a longer generation schedule and a refinement pass
+        return cls(resolution=2048, view_size=512, padding=8, n_views=20, refine_views=6)

@@ -129,11 +129,17 @@ def write_obj(path: str | os.PathLike, mesh, header: str | None = None) -> Path:
 
 
 def read_obj(path: str | os.PathLike):
-    """Load an OBJ written by `write_obj` exactly as stored (no merging or reordering)."""
+    """Load an OBJ written by `write_obj` exactly as stored (no merging or reordering).
+
+    An empty OBJ (a decode that found no surface) gives an empty mesh; anything else goes through
+    `wordrobe_lite.geometry.mesh.load_mesh` (``merge_seams=False``).
+    """
     import trimesh
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist")
-    mesh = trimesh.load(path, file_type="obj", process=False, force="mesh")
-    return mesh
+    if path.is_file() and path.suffix.lower() == ".obj" and not any(
+            line.startswith("f ") for line in path.read_text(encoding="ascii", errors="replace").splitlines()):
+        return trimesh.Trimesh()
+    from .geometry.mesh import load_mesh
+
+    return load_mesh(path, merge_seams=False)

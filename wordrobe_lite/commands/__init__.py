@@ -1,4 +1,8 @@
-"""Subcommand groups of the ``wordrobe`` console script (one module per group, see ``wordrobe_lite.cli``)."""
+"""Subcommand groups of the ``wordrobe`` console script, one module per group (see ``wordrobe_lite.cli``):
+
+``data`` (notebook 00), ``train`` and ``evaluate`` (groups that other trainers can join; notebook 01), ``latent``
+(``reconstruct``, ``sample``, ``interpolate``; notebook 01) and ``texture`` (notebook 04).
+"""
 from __future__ import annotations
 
 import argparse
@@ -13,3 +17,13 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default is None or action.default is False or action.default == argparse.SUPPRESS or "default" in text:
             return text
         return super()._get_help_string(action)
+
+
+def group_subparsers(subparsers, name: str, help: str):
+    """The subcommand table of the ``wordrobe NAME`` group, creating the ``NAME`` command on first use."""
+    parser = subparsers.choices.get(name)
+    if parser is None:
+        parser = subparsers.add_parser(name, help=help)
+        parser.set_defaults(**{f"_{name}_sub": parser.add_subparsers(dest=f"{name}_command", metavar="MODEL",
+                                                                     required=True)})
+    return parser.get_default(f"_{name}_sub")

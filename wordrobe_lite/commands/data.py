@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import json
 
+from ..config import FRAME_PRESETS, PRESETS
 from . import HelpFormatter
 
-_FRAMES = ("auto", "canonical", "korosteleva", "makehuman", "smpl")
 
 
 def add_parser(subparsers) -> None:
@@ -30,7 +30,7 @@ def add_parser(subparsers) -> None:
     m.add_argument("--categories", nargs="+", default=None, metavar="CAT",
                    help="categories to generate (default: all 19)")
     m.add_argument("--workers", type=int, default=None, help="worker processes (default: min(2, CPUs))")
-    m.add_argument("--preset", choices=("tiny", "default", "paper"), default="default",
+    m.add_argument("--preset", choices=PRESETS, default="default",
                    help="DataConfig preset: sample counts and coarse-mesh size")
     m.add_argument("--arm-angle", type=float, default=0.0, help="arm angle in degrees below horizontal (0 = T-pose)")
     m.add_argument("--overwrite", action="store_true", help="delete an existing dataset in --out first")
@@ -45,14 +45,14 @@ def add_parser(subparsers) -> None:
         formatter_class=HelpFormatter)
     i.add_argument("paths", nargs="+", metavar="PATH", help="mesh files or folders")
     i.add_argument("--out", required=True, help="dataset folder (created, or added to)")
-    i.add_argument("--frame", choices=_FRAMES, default="auto",
+    i.add_argument("--frame", choices=FRAME_PRESETS, default="auto",
                    help="source frame preset (see wordrobe_lite.garments.io)")
     i.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
     i.add_argument("--category", default=None, help="category of all inputs (default: guessed from file names)")
     i.add_argument("--group", choices=("seen", "unseen"), default="unseen", help="group of the imported garments")
     i.add_argument("--split", choices=("train", "test"), default="test", help="split of the imported garments")
     i.add_argument("--max-faces", type=int, default=20_000, help="decimate meshes with more faces than this")
-    i.add_argument("--preset", choices=("tiny", "default", "paper"), default="default", help="DataConfig preset")
+    i.add_argument("--preset", choices=PRESETS, default="default", help="DataConfig preset")
     i.add_argument("--seed", type=int, default=0, help="seed of the ground-truth sampling")
     i.add_argument("--quiet", action="store_true", help="no progress bar")
     i.set_defaults(func=_import)

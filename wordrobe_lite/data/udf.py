@@ -1,5 +1,7 @@
 """Exact unsigned distance fields and DrapeNet-style ground-truth sampling (introduced in notebook 00).
 
+Surface sampling, mesh checks and normals come from `wordrobe_lite.geometry.mesh`.
+
 * `unsigned_distance`: exact closest point on a triangle mesh (point-cloud-utils, an AABB tree in C++),
   distance and unit gradient ``normalize(query - closest)``; the mesh's own units.
 * `sample_udf`: the query distribution of DrapeNet (De Luigi et al., CVPR 2023): points on the surface
@@ -12,49 +14,15 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from ..geometry.mesh import check_mesh, check_points, face_normals, sample_surface, to_network_mesh
 
 #: Gaussian offset scales of the near-surface queries (network units), as DrapeNet.
 SIGMAS = (0.003, 0.01, 0.1)
 #: UDF values are clipped here (network units), as DrapeNet; the decoder predicts ``(1 - sigmoid) * UDF_CLIP``.
 UDF_CLIP = 0.1
 _CHUNK = 100_000
-
-
-def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
-    v = np.asarray(getattr(mesh, "vertices", None), dtype=np.float64)
-    f = np.asarray(getattr(mesh, "faces", None), dtype=np.int64)
-    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
-        raise ValueError("mesh has no vertices; pass a triangle mesh (trimesh.Trimesh) with vertices and faces")
-    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
-        raise ValueError("mesh has no triangle faces (is it a point cloud?); a UDF needs a triangle mesh")
-    if not np.isfinite(v).all():
-        raise ValueError("mesh has non-finite (NaN/inf) vertices; clean it before computing distances")
-    if f.min() < 0 or f.max() >= len(v):
-        raise ValueError(f"mesh faces index vertices outside [0, {len(v)})")
-    return np.ascontiguousarray(v), np.ascontiguousarray(f)
-
-
-def _check_points(points) -> np.ndarray:
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"points must have shape (N, 3), got {p.shape}")
-    if not np.isfinite(p).all():
-        raise ValueError("points contain NaN or inf; only finite query points have a distance")
-    return np.ascontiguousarray(p)
-
-
-def _face_normals(v: np.ndarray, f: np.ndarray, face_idx: np.ndarray) -> np.ndarray:
-    tri = v[f[face_idx]]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    out = np.zeros_like(n)
-    good = norm[:, 0] > 0
-    out[good] = n[good] / norm[good]
-    out[~good] = (0.0, 1.0, 0.0)  # degenerate triangle: any unit vector is a valid subgradient
-    return out
 
 
 def unsigned_distance(mesh, points, chunk: int = _CHUNK, return_faces: bool = False):
@@ -68,8 +36,8 @@ def unsigned_distance(mesh, points, chunk: int = _CHUNK, return_faces: bool = Fa
     """
     import point_cloud_utils as pcu
 
-    v, f = _check_mesh(mesh)
-    p = _check_points(points)
+    v, f = check_mesh(mesh, purpose="a UDF")
+    p = check_points(points)
     n = len(p)
     dist = np.empty(n)
     grad = np.empty((n, 3))
@@ -88,72 +56,35 @@ def unsigned_distance(mesh, points, chunk: int = _CHUNK, return_faces: bool = Fa
         g = np.empty_like(diff)
         g[~on] = diff[~on] / d[~on, None]
         if on.any():
-            g[on] = _face_normals(v, f, fi[on])
+            g[on] = face_normals(v, f[fi[on]], degenerate=(0.0, 1.0, 0.0))  # any unit vector is a subgradient
         dist[start:start + len(q)] = d
         grad[start:start + len(q)] = g
         faces[start:start + len(q)] = fi
     return (dist, grad, faces) if return_faces else (dist, grad)
 
 
-def sample_surface(mesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` points uniformly distributed by area on ``mesh`` and their face normals (deterministic per ``rng``)."""
-    v, f = _check_mesh(mesh)
-    tri = v[f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = np.linalg.norm(cross, axis=1)
-    if not area.sum() > 0:
-        raise ValueError("mesh has zero surface area; cannot sample points on it")
-    face = rng.choice(len(f), size=int(n), p=area / area.sum())
-    r1 = np.sqrt(rng.random(int(n)))
-    r2 = rng.random(int(n))
-    bc = np.stack([1.0 - r1, r1 * (1.0 - r2), r1 * r2], axis=1)
-    pts = np.einsum("nk,nkd->nd", bc, tri[face])
-    normals = _face_normals(v, f, face)
-    return pts, normals
-
-
-@dataclass(frozen=True)
-class SampleCounts:
-    """How many queries of each kind `sample_udf` draws."""
-
-    n_surface: int = 20_000
-    n_near: tuple = (20_000, 20_000, 10_000)   # per sigma in SIGMAS
-    n_uniform: int = 10_000
-
-    @classmethod
-    def from_config(cls, config) -> "SampleCounts":
-        """Counts of a `DataConfig` (or anything with ``n_surface``, ``n_near``, ``n_uniform``)."""
-        return cls(int(config.n_surface), tuple(int(c) for c in config.n_near), int(config.n_uniform))
-
-    @property
-    def total(self) -> int:
-        return self.n_surface + sum(self.n_near) + self.n_uniform
-
-
 def sample_udf(mesh_net, counts, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """DrapeNet ground-truth queries for a mesh already in NETWORK units (see `garments.frame.to_network`).
 
-    ``counts`` is a `SampleCounts`, a `DataConfig` or a dict with ``n_surface``, ``n_near`` (one count per
-    sigma in `SIGMAS`) and ``n_uniform``.  Returns float64 ``queries`` (Q, 3), ``udf`` (Q,) clipped at
+    ``counts`` is a `DataConfig` (or anything with ``n_surface``, ``n_near`` (one count per sigma in `SIGMAS`) and
+    ``n_uniform``) or a dict with those keys.  Returns float64 ``queries`` (Q, 3), ``udf`` (Q,) clipped at
     `UDF_CLIP` and ``grad`` (Q, 3) unit vectors, in that order: surface queries (udf 0, grad = face normal),
     then the Gaussian offsets by increasing sigma, then the uniform queries in [-1, 1]^3.
     Introduced in notebook 00.
     """
-    if isinstance(counts, dict):
-        counts = SampleCounts(int(counts["n_surface"]), tuple(int(c) for c in counts["n_near"]),
-                              int(counts["n_uniform"]))
-    elif not isinstance(counts, SampleCounts):
-        counts = SampleCounts.from_config(counts)
-    if len(counts.n_near) != len(SIGMAS):
-        raise ValueError(f"n_near needs one count per sigma {SIGMAS}, got {counts.n_near}")
-    if min((counts.n_surface, counts.n_uniform, *counts.n_near)) < 0:
-        raise ValueError(f"sample counts must be >= 0, got {counts}")
-    surf, surf_n = sample_surface(mesh_net, counts.n_surface, rng)
+    get = counts.get if isinstance(counts, dict) else lambda k: getattr(counts, k)
+    n_surface, n_near, n_uniform = int(get("n_surface")), tuple(int(c) for c in get("n_near")), int(get("n_uniform"))
+    if len(n_near) != len(SIGMAS):
+        raise ValueError(f"n_near needs one count per sigma {SIGMAS}, got {n_near}")
+    if min((n_surface, n_uniform, *n_near)) < 0:
+        raise ValueError(f"sample counts must be >= 0, got n_surface={n_surface}, n_near={n_near}, "
+                         f"n_uniform={n_uniform}")
+    surf, surf_n = sample_surface(mesh_net, n_surface, rng)
     near = []
-    for sigma, k in zip(SIGMAS, counts.n_near):
+    for sigma, k in zip(SIGMAS, n_near):
         base, _ = sample_surface(mesh_net, k, rng)
         near.append(base + rng.normal(scale=sigma, size=base.shape))
-    uniform = rng.uniform(-1.0, 1.0, size=(counts.n_uniform, 3))
+    uniform = rng.uniform(-1.0, 1.0, size=(n_uniform, 3))
     off = np.concatenate(near + [uniform])
     d, g = unsigned_distance(mesh_net, off)
     return {
@@ -176,7 +107,7 @@ def coarse_mesh(mesh, target_faces: int, iterations: int = 10, method: str = "ta
     """
     import trimesh
 
-    v, f = _check_mesh(mesh)
+    v, f = check_mesh(mesh, purpose="a coarse mesh")
     if target_faces < 4:
         raise ValueError(f"target_faces must be >= 4, got {target_faces}")
     if method not in ("taubin", "laplacian"):
@@ -202,18 +133,12 @@ def ground_truth(mesh, config, rng: np.random.Generator, coarse=None) -> tuple[d
     float32 in network units (``points``, ``normals``, ``fine_*``, ``coarse_*``) plus ``version``.  Pass
     ``coarse`` to reuse an already computed coarse mesh (canonical metres).
     """
-    import trimesh
-
-    from ..garments.frame import to_network
-
     if coarse is None:
         coarse = coarse_mesh(mesh, config.coarse_faces, config.coarse_smooth_iters)
-    counts = SampleCounts.from_config(config)
-    fine_net = trimesh.Trimesh(to_network(mesh.vertices), np.asarray(mesh.faces), process=False)
-    coarse_net = trimesh.Trimesh(to_network(coarse.vertices), np.asarray(coarse.faces), process=False)
+    fine_net, coarse_net = to_network_mesh(mesh), to_network_mesh(coarse)
     pts, nrm = sample_surface(fine_net, config.n_points, rng)
-    fine = sample_udf(fine_net, counts, rng)
-    crs = sample_udf(coarse_net, counts, rng)
+    fine = sample_udf(fine_net, config, rng)
+    crs = sample_udf(coarse_net, config, rng)
     f32 = np.float32
     arrays = {
         "points": pts.astype(f32), "normals": nrm.astype(f32),

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import builder
 from ..geometry import topology
+from ..geometry.mesh import weld
 from .captions import captions as make_captions
 from .frame import frame
 from .params import apply_overrides, check_category, rng_for, sample_params
@@ -108,7 +109,7 @@ def _extract(design: builder.Design, voxel: float):
     faces = faces.astype(np.int64)
     verts, faces = topology.clip_by_field(verts, faces, design.keep(verts), min_abs=0.15 * voxel)
     verts, faces = topology.largest_component(verts, faces)
-    verts, faces = topology.clean(verts, faces)
+    verts, faces = weld(verts, faces)
     return verts, faces
 
 

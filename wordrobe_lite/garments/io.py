@@ -42,8 +42,11 @@ from pathlib import Path
 
 import numpy as np
 
-SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
-FRAMES = ("auto", "canonical", "korosteleva", "makehuman", "smpl")
+from ..config import FRAME_PRESETS
+from ..geometry.mesh import MESH_SUFFIXES
+
+SUFFIXES = MESH_SUFFIXES
+FRAMES = FRAME_PRESETS
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01}
 MAKEHUMAN_FLOOR_Y = -0.82  # metres, y of the feet in MakeHuman's frame
 DEFAULT_MAX_FACES = 20_000
@@ -106,49 +109,14 @@ def is_bottom(category: str) -> bool:
 def load_mesh_file(path):
     """One triangle mesh (trimesh.Trimesh, vertices merged ignoring UV seams) from an OBJ/PLY/GLB/GLTF/OFF/STL file.
 
-    Scenes with several meshes are concatenated (with their node transforms).  Raises FileNotFoundError for a
-    missing file and ValueError for an unsupported format, an unreadable or empty file, a point cloud (no
-    faces) or non-finite vertices.  Degenerate and duplicate faces and unreferenced vertices are removed.
+    `wordrobe_lite.geometry.mesh.load_mesh` with ``merge_seams=True``: scenes with several meshes are concatenated
+    (with their node transforms); FileNotFoundError for a missing file and ValueError for an unsupported format, an
+    unreadable or empty file, a point cloud (no faces) or non-finite vertices.  Degenerate and duplicate faces and
+    unreferenced vertices are removed.
     """
-    import trimesh
+    from ..geometry.mesh import load_mesh
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist (or is not a file)")
-    suffix = path.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise ValueError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(SUFFIXES)}")
-    if path.stat().st_size == 0:
-        raise ValueError(f"{path} is empty (0 bytes); re-export the mesh")
-    try:
-        loaded = trimesh.load(path, file_type=suffix[1:], process=False)
-    except Exception as exc:  # trimesh raises many kinds on corrupt files
-        raise ValueError(f"{path} could not be read as {suffix[1:].upper()} ({type(exc).__name__}: {exc}); "
-                         "check that the file is a valid mesh, e.g. by opening it in Blender") from exc
-    if isinstance(loaded, trimesh.Scene):
-        geoms = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
-        if not geoms:
-            has_points = any(len(getattr(g, "vertices", ())) for g in loaded.geometry.values())
-            raise ValueError(f"{path} contains no triangle faces"
-                             + (" (only points: a point cloud?)" if has_points else " (no geometry at all)")
-                             + "; export the garment as a triangle mesh")
-        loaded = trimesh.util.concatenate(geoms) if len(geoms) > 1 else geoms[0]
-    if not isinstance(loaded, trimesh.Trimesh) or len(getattr(loaded, "faces", ())) == 0:
-        kind = type(loaded).__name__
-        raise ValueError(f"{path} has no triangle faces ({kind}; a point cloud?); "
-                         "a UDF needs a surface: export the garment as a triangle mesh")
-    v = np.asarray(loaded.vertices, dtype=np.float64)
-    if not np.isfinite(v).all():
-        bad = int((~np.isfinite(v).all(axis=1)).sum())
-        raise ValueError(f"{path} has {bad} vertices with NaN/inf coordinates; repair or re-export the mesh")
-    mesh = trimesh.Trimesh(v, np.asarray(loaded.faces, dtype=np.int64), process=False)
-    mesh.merge_vertices(merge_tex=True, merge_norm=True)  # UV seams split vertices; geometry must not be split
-    mesh.update_faces(mesh.nondegenerate_faces())
-    mesh.update_faces(mesh.unique_faces())
-    mesh.remove_unreferenced_vertices()
-    if len(mesh.faces) == 0:
-        raise ValueError(f"{path}: every face is degenerate (zero area); nothing to import")
-    return mesh
+    return load_mesh(path, merge_seams=True)
 
 
 # ----------------------------------------------------------------------------------------------- align

@@ -1,4 +1,5 @@
-"""Geometry and latent-space metrics (notebooks 01-03, the interpolation study, bench scripts).
+"""Geometry metrics: chamfer distance, point-to-surface, area, hole-filled volume and the interpolation study's
+deltas (introduced in notebook 01: reconstruction quality; notebook 02: interpolation smoothness).
 
 Units: every distance is in the units of the meshes passed in.  WordRobe/DrapeNet report
 reconstruction errors in network units (the garment frame of
@@ -17,6 +18,9 @@ import warnings
 import numpy as np
 import trimesh
 
+from .mesh import check_mesh, sample_surface
+from .topology import boundary_loops, face_components
+
 #: Points sampled on each mesh for the chamfer distance.
 CHAMFER_SAMPLES = 50_000
 #: Points sampled on the predicted mesh for point-to-surface distance.
@@ -26,33 +30,31 @@ CD_REPORT_SCALE = 1e4
 
 __all__ = [
     "CHAMFER_SAMPLES", "P2S_SAMPLES", "CD_REPORT_SCALE",
-    "sample_surface", "chamfer_distance", "point_to_surface",
-    "surface_area", "closed_volume", "delta_area", "delta_volume",
-    "latent_covariance", "off_diagonal_energy", "per_dimension_variance",
+    "chamfer_points", "chamfer_distance", "point_to_surface",
+    "surface_area", "closed_volume", "relative_to_blend", "delta_area", "delta_volume",
 ]
 
 
-def _check_mesh(mesh, name: str) -> trimesh.Trimesh:
-    if not isinstance(mesh, trimesh.Trimesh):
-        raise ValueError(f"{name} must be a trimesh.Trimesh, got {type(mesh).__name__}")
-    if len(mesh.faces) == 0 or mesh.area <= 0:
-        raise ValueError(f"{name} is empty (no faces with area); nothing to measure")
+def _check_mesh(mesh, name: str):
+    check_mesh(mesh, name, purpose="measure", area=True)
     return mesh
 
 
-def sample_surface(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
-    """``n`` points uniformly by area on ``mesh``; same seed -> same points."""
-    _check_mesh(mesh, "mesh")
+def _check_n(n) -> int:
     if int(n) < 1:
         raise ValueError(f"number of samples must be >= 1, got {n}")
-    rng = np.random.default_rng(seed)
-    area = np.asarray(mesh.area_faces, dtype=np.float64)
-    cdf = np.cumsum(area)
-    fi = np.minimum(np.searchsorted(cdf, rng.random(int(n)) * cdf[-1], side="right"), len(area) - 1)
-    r1, r2 = rng.random((2, int(n)))
-    s = np.sqrt(r1)
-    tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[fi]]
-    return (1 - s)[:, None] * tri[:, 0] + (s * (1 - r2))[:, None] * tri[:, 1] + (s * r2)[:, None] * tri[:, 2]
+    return int(n)
+
+
+def chamfer_points(pa: np.ndarray, pb: np.ndarray, squared: bool = True) -> float:
+    """The chamfer distance of two point sets (module docstring): ``mean_a min_b d + mean_b min_a d`` (squared)."""
+    from scipy.spatial import cKDTree
+
+    dab = cKDTree(pb).query(pa)[0]
+    dba = cKDTree(pa).query(pb)[0]
+    if squared:
+        return float(np.mean(dab**2) + np.mean(dba**2))
+    return float(np.mean(dab) + np.mean(dba))
 
 
 def chamfer_distance(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, n: int = CHAMFER_SAMPLES,
@@ -64,15 +66,9 @@ def chamfer_distance(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, n: int = 
     floor, about ``1 / (pi n)`` per unit area in each direction).  Introduced in notebook 02
     (reconstruction quality).
     """
-    from scipy.spatial import cKDTree
-
-    pa = sample_surface(_check_mesh(mesh_a, "mesh_a"), n, seed)
-    pb = sample_surface(_check_mesh(mesh_b, "mesh_b"), n, seed)
-    dab = cKDTree(pb).query(pa)[0]
-    dba = cKDTree(pa).query(pb)[0]
-    if squared:
-        return float(np.mean(dab**2) + np.mean(dba**2))
-    return float(np.mean(dab) + np.mean(dba))
+    pa = sample_surface(_check_mesh(mesh_a, "mesh_a"), _check_n(n), seed)[0]
+    pb = sample_surface(_check_mesh(mesh_b, "mesh_b"), _check_n(n), seed)[0]
+    return chamfer_points(pa, pb, squared)
 
 
 def point_to_surface(mesh_pred: trimesh.Trimesh, mesh_gt: trimesh.Trimesh, n: int = P2S_SAMPLES,
@@ -80,62 +76,9 @@ def point_to_surface(mesh_pred: trimesh.Trimesh, mesh_gt: trimesh.Trimesh, n: in
     """Mean distance from ``n`` points sampled on ``mesh_pred`` to the exact surface of ``mesh_gt``."""
     from ..data.udf import unsigned_distance
 
-    p = sample_surface(_check_mesh(mesh_pred, "mesh_pred"), n, seed)
+    p = sample_surface(_check_mesh(mesh_pred, "mesh_pred"), _check_n(n), seed)[0]
     d, _ = unsigned_distance(_check_mesh(mesh_gt, "mesh_gt"), p)
     return float(np.mean(d))
-
-
-# --------------------------------------------------------------------------------------
-# topology helpers (also used by wordrobe_lite.meshing)
-
-
-def _boundary_edges(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Directed boundary edges (E,2), in the winding of the face that owns each one."""
-    if len(mesh.faces) == 0:
-        return np.zeros((0, 2), np.int64)
-    once = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
-    return np.asarray(mesh.edges[once], dtype=np.int64)
-
-
-def _boundary_loops(mesh: trimesh.Trimesh) -> list[np.ndarray]:
-    """Boundary loops as ordered vertex indices following the faces' winding.
-
-    A vertex where several loops touch is walked through once per loop.
-    """
-    edges = _boundary_edges(mesh)
-    if len(edges) == 0:
-        return []
-    out: dict[int, list[int]] = {}
-    for k, a in enumerate(edges[:, 0].tolist()):
-        out.setdefault(a, []).append(k)
-    used = np.zeros(len(edges), bool)
-    loops = []
-    for start in range(len(edges)):
-        if used[start]:
-            continue
-        loop, k = [], start
-        while not used[k]:
-            used[k] = True
-            loop.append(int(edges[k, 0]))
-            nxt = [e for e in out.get(int(edges[k, 1]), []) if not used[e]]
-            if not nxt:
-                break
-            k = nxt[0]
-        loops.append(np.array(loop, dtype=np.int64))
-    return loops
-
-
-def _face_components(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Connected-component label of every face (faces sharing an edge are connected)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    nf = len(mesh.faces)
-    adj = np.asarray(mesh.face_adjacency)
-    if len(adj) == 0:
-        return np.arange(nf)
-    m = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(nf, nf))
-    return connected_components(m, directed=False)[1]
 
 
 # --------------------------------------------------------------------------------------
@@ -165,11 +108,11 @@ def closed_volume(mesh: trimesh.Trimesh) -> float:
     verts = [m.vertices]
     faces = [m.faces]
     nv = len(m.vertices)
-    labels = _face_components(m)
+    labels = face_components(m, "edge")
     face_of_vertex = np.full(nv, -1)
     face_of_vertex[m.faces.ravel()] = np.repeat(labels, 3)
     cap_labels = []
-    for loop in _boundary_loops(m):
+    for loop in boundary_loops(m):
         if len(loop) < 3:
             continue
         c = m.vertices[loop].mean(0)
@@ -193,7 +136,8 @@ def closed_volume(mesh: trimesh.Trimesh) -> float:
     return float(np.abs(np.bincount(lab, weights=signed)).sum())
 
 
-def _relative_to_blend(value: float, va: float, vb: float, alpha: float) -> float:
+def relative_to_blend(value: float, va: float, vb: float, alpha: float) -> float:
+    """``|value - ref| / ref`` with ``ref = (1 - alpha) va + alpha vb`` (the interpolation study's deltas)."""
     if not 0.0 <= float(alpha) <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
     ref = (1.0 - alpha) * va + alpha * vb
@@ -207,45 +151,9 @@ def delta_area(mesh_alpha: trimesh.Trimesh, mesh_a: trimesh.Trimesh, mesh_b: tri
 
     A fraction (multiply by 100 for percent).  Smooth latent spaces give small values.
     """
-    return _relative_to_blend(surface_area(mesh_alpha), surface_area(mesh_a), surface_area(mesh_b), alpha)
+    return relative_to_blend(surface_area(mesh_alpha), surface_area(mesh_a), surface_area(mesh_b), alpha)
 
 
 def delta_volume(mesh_alpha: trimesh.Trimesh, mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, alpha: float) -> float:
     """Like :func:`delta_area` with the hole-filled volume (:func:`closed_volume`)."""
-    return _relative_to_blend(closed_volume(mesh_alpha), closed_volume(mesh_a), closed_volume(mesh_b), alpha)
-
-
-# --------------------------------------------------------------------------------------
-# latent diagnostics
-
-
-def _as_2d(z) -> np.ndarray:
-    if hasattr(z, "detach"):
-        z = z.detach().cpu().numpy()
-    z = np.asarray(z, dtype=np.float64)
-    if z.ndim != 2 or z.shape[0] < 2:
-        raise ValueError(f"latent codes must be an (N, D) array with N >= 2, got shape {z.shape}")
-    return z
-
-
-def latent_covariance(z) -> np.ndarray:
-    """Unbiased covariance (D,D) of latent codes ``z`` (N,D) (numpy or torch)."""
-    z = _as_2d(z)
-    zc = z - z.mean(0)
-    return zc.T @ zc / (len(z) - 1)
-
-
-def off_diagonal_energy(cov) -> float:
-    """Share of the squared Frobenius norm of ``cov`` that lies off the diagonal (0 = decorrelated)."""
-    c = np.asarray(cov.detach().cpu().numpy() if hasattr(cov, "detach") else cov, dtype=np.float64)
-    if c.ndim != 2 or c.shape[0] != c.shape[1]:
-        raise ValueError(f"cov must be a square matrix, got shape {c.shape}")
-    total = float(np.sum(c**2))
-    if total == 0:
-        return 0.0
-    return float((total - np.sum(np.diag(c) ** 2)) / total)
-
-
-def per_dimension_variance(z) -> np.ndarray:
-    """Unbiased variance of each latent dimension (D,)."""
-    return np.var(_as_2d(z), axis=0, ddof=1)
+    return relative_to_blend(closed_volume(mesh_alpha), closed_volume(mesh_a), closed_volume(mesh_b), alpha)

@@ -1,8 +1,12 @@
-"""Mesh topology tools: boundary loops, manifold checks, clipping a mesh by a scalar field, clean-up.
+"""Mesh topology: boundary edges and loops, connected components, manifold checks, clipping by a scalar field,
+self-intersections (introduced in notebook 00; MeshUDF's cleanup in notebook 01 and UV charts in 04 use it too).
 
 A garment is an *open* surface: its openings (neck, sleeves, hem, waist, legs, front opening) are boundary
 loops, i.e. closed chains of edges used by exactly one triangle.  `boundary_loops` lists them, which is how
 the tests (and notebook 00) check that every category has the openings a real garment has.
+
+`face_components` labels connected components of faces, either through shared edges (``through="edge"``) or
+through shared vertices (``through="vertex"``); labels are numbered in the order of each component's first face.
 
 `clip_by_field` cuts a triangle mesh along the zero set of a per-vertex scalar function and keeps the
 positive side: triangles with mixed signs are split at the linearly interpolated crossing points, which are
@@ -13,6 +17,8 @@ triangles appear.
 from __future__ import annotations
 
 import numpy as np
+
+from .mesh import compact as _compact
 
 
 def _faces_vertices(mesh_or_faces, vertices=None):
@@ -44,44 +50,78 @@ def edge_manifold(mesh) -> bool:
     return bool(dcounts.max() == 1)
 
 
-def boundary_loops(mesh) -> list[np.ndarray]:
-    """Ordered vertex indices of each boundary loop (edges used by exactly one face), longest first.
-
-    A vertex where the boundary touches itself (a "bow tie") is split between the loops passing through it.
-    """
+def boundary_edges(mesh) -> np.ndarray:
+    """Directed boundary edges (E, 2) (edges used by exactly one face), in the winding of the face owning each."""
     faces, _ = _faces_vertices(mesh)
-    edges, counts = unique_edges(faces)
-    b = edges[counts == 1]
-    if len(b) == 0:
+    if len(faces) == 0:
+        return np.zeros((0, 2), np.int64)
+    import trimesh
+
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # trimesh's ``mesh.edges``
+    once = trimesh.grouping.group_rows(np.sort(directed, axis=1), require_count=1)
+    return np.asarray(directed[once], dtype=np.int64)
+
+
+def boundary_loops(mesh) -> list[np.ndarray]:
+    """Ordered vertex indices of each boundary loop, following the faces' winding, longest loop first.
+
+    A vertex where several loops touch (a "bow tie") is walked through once per loop.  Ties in length keep the
+    order in which the loops were found.
+    """
+    edges = boundary_edges(mesh)
+    if len(edges) == 0:
         return []
-    # adjacency: vertex -> boundary edge ids
-    incident: dict[int, list[int]] = {}
-    for i, (u, v) in enumerate(b.tolist()):
-        incident.setdefault(u, []).append(i)
-        incident.setdefault(v, []).append(i)
-    used = np.zeros(len(b), dtype=bool)
+    out: dict[int, list[int]] = {}
+    for k, a in enumerate(edges[:, 0].tolist()):
+        out.setdefault(a, []).append(k)
+    used = np.zeros(len(edges), bool)
     loops = []
-    for start in range(len(b)):
+    for start in range(len(edges)):
         if used[start]:
             continue
-        used[start] = True
-        first, cur = int(b[start, 0]), int(b[start, 1])
-        loop = [first]
-        while cur != first:
-            loop.append(cur)
-            nxt = None
-            for ei in incident[cur]:
-                if not used[ei]:
-                    nxt = ei
-                    break
-            if nxt is None:       # open chain (should not happen on a valid mesh)
+        loop, k = [], start
+        while not used[k]:
+            used[k] = True
+            loop.append(int(edges[k, 0]))
+            nxt = [e for e in out.get(int(edges[k, 1]), []) if not used[e]]
+            if not nxt:
                 break
-            used[nxt] = True
-            u, v = b[nxt]
-            cur = int(v if u == cur else u)
-        loops.append(np.asarray(loop, dtype=np.int64))
+            k = nxt[0]
+        loops.append(np.array(loop, dtype=np.int64))
     loops.sort(key=len, reverse=True)
     return loops
+
+
+def face_components(mesh_or_faces, through: str = "edge", n_vertices: int | None = None) -> np.ndarray:
+    """Connected-component label (F,) of every face: faces sharing an edge (``through="edge"``) or a vertex
+    (``"vertex"``) are connected.  Labels count up in the order of each component's first face."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if hasattr(mesh_or_faces, "faces"):
+        faces = np.asarray(mesh_or_faces.faces, dtype=np.int64)
+        n_vertices = len(mesh_or_faces.vertices) if n_vertices is None else n_vertices
+    else:
+        faces = np.asarray(mesh_or_faces, dtype=np.int64)
+    nf = len(faces)
+    if nf == 0:
+        return np.zeros(0, dtype=np.int64)
+    if through == "edge":
+        import trimesh
+
+        adj = np.asarray(trimesh.graph.face_adjacency(faces=faces), dtype=np.int64).reshape(-1, 2)
+        graph = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(nf, nf))
+        return connected_components(graph, directed=False)[1].astype(np.int64)
+    if through != "vertex":
+        raise ValueError(f"through must be 'edge' or 'vertex', got {through!r}")
+    n = int(faces.max()) + 1 if n_vertices is None else int(n_vertices)
+    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    _, vlabel = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
+    flabel = vlabel[faces[:, 0]]
+    _, first, inv = np.unique(flabel, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    return rank[inv.reshape(-1)]
 
 
 def clip_by_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, min_abs: float = 0.0):
@@ -134,58 +174,19 @@ def clip_by_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, m
     return _compact(np.concatenate([v, new_v]), np.concatenate(out))
 
 
-def _compact(vertices: np.ndarray, faces: np.ndarray):
-    used = np.unique(faces)
-    remap = np.full(len(vertices), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return vertices[used], remap[faces]
-
-
 def largest_component(vertices: np.ndarray, faces: np.ndarray):
-    """Keep the connected component (through shared edges) with the most faces."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
+    """Keep the connected component (through shared vertices) with the most faces."""
     if len(faces) == 0:
         return vertices, faces
-    n = len(vertices)
-    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, labels = connected_components(g, directed=False)
-    face_label = labels[faces[:, 0]]
+    face_label = face_components(faces, "vertex", len(vertices))
     best = np.bincount(face_label).argmax()
     return _compact(vertices, faces[face_label == best])
 
 
 def n_components(mesh) -> int:
-    """Number of connected components (through shared edges) of a mesh's faces."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
+    """Number of connected components (through shared vertices) of a mesh's faces."""
     faces, vertices = _faces_vertices(mesh)
-    used = np.unique(faces)
-    n = len(vertices)
-    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, labels = connected_components(g, directed=False)
-    return len(np.unique(labels[used]))
-
-
-def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    tri = vertices[faces]
-    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-
-
-def clean(vertices: np.ndarray, faces: np.ndarray, min_area: float = 1e-10):
-    """Merge coincident vertices, drop faces with repeated vertices or area below ``min_area`` (m^2)."""
-    q = np.round(vertices / 1e-7).astype(np.int64)
-    _, first, inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
-    faces = inv.reshape(-1)[faces]
-    vertices = vertices[first]
-    ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    faces = faces[ok]
-    faces = faces[face_areas(vertices, faces) >= min_area]
-    return _compact(vertices, faces)
+    return int(len(np.unique(face_components(faces, "vertex", len(vertices)))))
 
 
 def self_intersections(mesh, max_report: int = 10) -> np.ndarray:

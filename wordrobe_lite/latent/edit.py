@@ -8,7 +8,7 @@ makes the operations here meaningful:
   (Δarea / Δvolume along the path, `wordrobe_lite.geometry.metrics.delta_area` / `delta_volume`);
 * **traversal** of one dimension around a code, in units of that dimension's training standard deviation;
 * **top-k editing**: change only the ``k`` dimensions that differ most between a code and a target code, the
-  operation behind WordRobe's CLIP-arithmetic editing (notebook 05): with decorrelated dimensions, the few
+  operation behind WordRobe's CLIP-arithmetic editing (notebook 03, text to garment): with decorrelated dimensions, the few
   dimensions a text edit moves most carry the edit while the rest of the garment stays put.
 
 Every function is pure numpy (float64 out) and validates its input with an error that names the fix.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["interpolate", "interpolation_path", "traverse", "top_k_dimensions", "edit_top_k",
-           "LatentStatistics", "latent_statistics"]
+           "LatentStatistics", "latent_statistics", "latent_covariance", "off_diagonal_energy", "per_dimension_variance"]
 
 INTERPOLATION_MODES = ("linear", "slerp")
 
@@ -142,7 +142,7 @@ def _check_k(k, size: int) -> int:
 def top_k_dimensions(delta, k: int) -> np.ndarray:
     """Indices of the ``k`` largest ``|delta|`` entries, largest first (ties: lower index first) (notebook 02).
 
-    Used by WordRobe's CLIP-arithmetic editing (notebook 05) to pick the dimensions a text edit moves most.
+    Used by WordRobe's CLIP-arithmetic editing (notebook 03) to pick the dimensions a text edit moves most.
     """
     d = _vector(delta, "delta")
     k = _check_k(k, d.size)
@@ -153,7 +153,7 @@ def top_k_dimensions(delta, k: int) -> np.ndarray:
 def edit_top_k(z, z_target, k: int) -> np.ndarray:
     """``z`` with only its ``k`` most-changed dimensions (largest ``|z_target - z|``) set to ``z_target``'s.
 
-    ``k = 0`` returns ``z``; ``k = L`` returns ``z_target``.  Introduced in notebook 02, used in notebook 05.
+    ``k = 0`` returns ``z``; ``k = L`` returns ``z_target``.  Introduced in notebook 02, used in notebook 03.
     """
     a, b = _vector(z, "z"), _vector(z_target, "z_target")
     if a.shape != b.shape:
@@ -187,17 +187,48 @@ class LatentStatistics:
 def latent_statistics(codes) -> LatentStatistics:
     """Mean, std, covariance and off-diagonal energy of ``codes`` ``(N, L)``, N >= 2 (notebook 02).
 
-    The covariance and its off-diagonal energy come from `wordrobe_lite.geometry.metrics` (the diagnostics of the
-    paper's L_latent, which pushes the covariance towards the identity).
+    The covariance and its off-diagonal energy are the diagnostics of the paper's L_latent, which pushes the
+    covariance towards the identity (`latent_covariance`, `off_diagonal_energy`).
     """
-    from ..geometry import metrics
-
     z = np.asarray(codes.detach().cpu().numpy() if hasattr(codes, "detach") else codes, dtype=np.float64)
     if z.ndim != 2 or z.shape[0] < 2 or z.shape[1] < 1:
         raise ValueError(f"codes must be an (N, L) array of N >= 2 latent codes, got shape {z.shape}")
     if not np.all(np.isfinite(z)):
         raise ValueError("codes contain NaN or infinite values")
-    cov = metrics.latent_covariance(z)
-    std = np.sqrt(metrics.per_dimension_variance(z))
+    cov = latent_covariance(z)
+    std = np.sqrt(per_dimension_variance(z))
     return LatentStatistics(mean=z.mean(0), std=std, covariance=cov,
-                            off_diagonal_energy=metrics.off_diagonal_energy(cov), n=int(z.shape[0]))
+                            off_diagonal_energy=off_diagonal_energy(cov), n=int(z.shape[0]))
+
+
+# ----------------------------------------------------------------------------------------------- diagnostics
+def _as_2d(z) -> np.ndarray:
+    if hasattr(z, "detach"):
+        z = z.detach().cpu().numpy()
+    z = np.asarray(z, dtype=np.float64)
+    if z.ndim != 2 or z.shape[0] < 2:
+        raise ValueError(f"latent codes must be an (N, D) array with N >= 2, got shape {z.shape}")
+    return z
+
+
+def latent_covariance(z) -> np.ndarray:
+    """Unbiased covariance (D,D) of latent codes ``z`` (N,D) (numpy or torch)."""
+    z = _as_2d(z)
+    zc = z - z.mean(0)
+    return zc.T @ zc / (len(z) - 1)
+
+
+def off_diagonal_energy(cov) -> float:
+    """Share of the squared Frobenius norm of ``cov`` that lies off the diagonal (0 = decorrelated)."""
+    c = np.asarray(cov.detach().cpu().numpy() if hasattr(cov, "detach") else cov, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] != c.shape[1]:
+        raise ValueError(f"cov must be a square matrix, got shape {c.shape}")
+    total = float(np.sum(c**2))
+    if total == 0:
+        return 0.0
+    return float((total - np.sum(np.diag(c) ** 2)) / total)
+
+
+def per_dimension_variance(z) -> np.ndarray:
+    """Unbiased variance of each latent dimension (D,)."""
+    return np.var(_as_2d(z), axis=0, ddof=1)

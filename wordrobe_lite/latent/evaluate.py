@@ -70,11 +70,9 @@ def _as_space(model_or_run):
 
 
 def _network(mesh):
-    import trimesh
+    from ..geometry.mesh import to_network_mesh
 
-    from ..garments.frame import to_network
-
-    return trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
+    return to_network_mesh(mesh)
 
 
 def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None = None, band: float = 0.04,
@@ -115,22 +113,21 @@ def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_sa
     is a mesh in canonical metres (``method="mesh"``) or projected points in network units (``"points"``,
     ``n_samples / 2`` of them at most; ``faces`` is then the point count).
     """
-    from ..geometry.metrics import chamfer_distance, point_to_surface, sample_surface
+    from ..geometry.mesh import sample_surface
+    from ..geometry.metrics import chamfer_distance, chamfer_points, point_to_surface
 
     if method not in ("mesh", "points"):
         raise ValueError(f"method must be 'mesh' or 'points', got {method!r}")
     z = space.encode(mesh, seed=seed)
     if method == "points":
-        from scipy.spatial import cKDTree
-
         from ..data.udf import unsigned_distance
 
         pts = projected_points(space, z, n=n_samples, seed=seed, level=level)
         row = {"faces": int(len(pts)), "cd": None, "p2s": None}
         if len(pts):
             gt_n = _network(mesh)
-            g = sample_surface(gt_n, n_samples, seed)
-            row["cd"] = float(np.mean(cKDTree(g).query(pts)[0] ** 2) + np.mean(cKDTree(pts).query(g)[0] ** 2))
+            g = sample_surface(gt_n, n_samples, seed)[0]
+            row["cd"] = chamfer_points(pts, g)
             row["p2s"] = float(np.mean(unsigned_distance(gt_n, pts)[0]))
         return row, pts, z
     rec = space.decode(z, resolution=resolution, level=level)
@@ -183,7 +180,7 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
     from tqdm.auto import tqdm
 
     from ..data.dataset import open_dataset
-    from ..geometry.metrics import closed_volume, surface_area
+    from ..geometry.metrics import delta_area, delta_volume
 
     if int(resolution) < 8:
         raise ValueError(f"resolution must be at least 8, got {resolution}")
@@ -240,11 +237,11 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")  # hole filling of open garments warns; expected
                         na, nb, nm = _network(ma), _network(mb), _network(m)
-                        areas = [surface_area(x) for x in (nm, na, nb)]
-                        vols = [closed_volume(x) for x in (nm, na, nb)]
-                    for key, (v, va, vb) in (("delta_area", areas), ("delta_vol", vols)):
-                        ref = (1 - alpha) * va + alpha * vb
-                        rec[key] = float(abs(v - ref) / ref) if ref > 0 else None
+                        for key, delta in (("delta_area", delta_area), ("delta_vol", delta_volume)):
+                            try:
+                                rec[key] = delta(nm, na, nb, alpha)
+                            except ValueError:  # the endpoints' blend is 0: no relative change
+                                rec[key] = None
             interp.append(rec)
             bar.update()
     finally:

@@ -1,10 +1,10 @@
-"""A trained garment latent space as one object: encode, decode, reconstruct, sample, interpolate (notebook 01).
+"""A trained garment latent space as one object: encode, decode, reconstruct, sample (notebook 01).
 
     >>> space = LatentSpace.load("runs/latent")          # a run folder of `wordrobe train latent`
     >>> z = space.encode(mesh)                           # a trimesh.Trimesh in canonical metres -> (32,)
     >>> out = space.decode(z, resolution=128)            # open mesh (MeshUDF extraction), canonical metres
     >>> zs = space.sample(4, seed=0)                     # new garments from the training latents' Gaussian
-    >>> path = space.interpolate(z_a, z_b, steps=5)      # (5, 32) straight line in latent space
+    >>> path = edit.interpolation_path(z_a, z_b, 5)     # (5, 32) straight line (`wordrobe_lite.latent.edit`)
 
 Decoding runs the network in eval mode (BatchNorm running statistics), one garment at a time, through
 `wordrobe_lite.meshing.extract_mesh` in the network cube ``[-1, 1]^3``; meshes come back in canonical
@@ -17,7 +17,8 @@ weights, config, training-latent statistics, no optimizer state) is made by one 
     bash experiments/train_default_model.sh
 
 which runs ``wordrobe data make --out data/default32 --per-category 32 --seed 0``, ``wordrobe train latent --data
-data/default32 --out runs/latent_default --preset default --seed 0 --threads 2``, `export_asset` and the
+data/default32 --out runs/latent_default --preset default --seed 0 --threads 2``,
+`wordrobe_lite.latent.checkpoint.export_asset` and the
 evaluation committed as ``results/latent_default_{unseen,seen}.json`` (summarised in
 ``results/latent_ablation.md``).
 """
@@ -28,42 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-ASSET_FORMAT = "wordrobe_lite.latent_asset"
-ASSET_VERSION = 1
-#: The shipped default latent space, inside the package.
-DEFAULT_ASSET = Path(__file__).resolve().parent / "assets" / "latent_default.pt"
-
-
-def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
-    """Write a finished run as a small, self-contained model file (``LatentSpace.load``/``pretrained`` read it).
-
-    Keeps the weights (floating point tensors cast to ``dtype``: "float16" or "float32"), the config, the
-    training latents' mean/covariance and ``info`` (e.g. the commands that made it); drops the optimizer
-    state, RNG states and per-step history.  Written atomically.
-    """
-    import io
-
-    import torch
-
-    from .. import __version__, fileio
-    from .train import read_checkpoint
-
-    if dtype not in ("float16", "float32"):
-        raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
-    ckpt = read_checkpoint(run)
-    if ckpt.get("latent_stats") is None:
-        raise ValueError(f"{run} has no latent statistics yet (its coarse stage is not finished); finish training")
-    tdt = getattr(torch, dtype)
-    weights = {k: (v.to(tdt) if v.is_floating_point() else v).clone() for k, v in ckpt["model"].items()}
-    stats = {k: (v.float().clone() if torch.is_tensor(v) else v) for k, v in ckpt["latent_stats"].items()}
-    state = {"format": ASSET_FORMAT, "version": ASSET_VERSION, "package_version": __version__,
-             "config": ckpt["config"], "seed": ckpt["seed"], "completed": list(ckpt["completed"]),
-             "model": weights, "latent_stats": stats, "train_ids": list(ckpt["data"]["ids"]),
-             "info": dict(info or {})}
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    return fileio.atomic_write_bytes(Path(out), buf.getvalue())
-
+from .checkpoint import DEFAULT_ASSET
 
 #: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
 #: 2-3x faster than 65k-query calls on a 2-core Xeon (``python bench/train.py`` prints the ratio).
@@ -100,25 +66,10 @@ class LatentSpace:
         written by `export_asset` (such as the shipped one)."""
         import torch
 
+        from .checkpoint import config_from_dict, read_model
         from .models import GarmentUDF
-        from .train import config_from_dict, read_checkpoint
 
-        path = Path(run)
-        if path.is_file() and path.suffix == ".pt" and path.name != "checkpoint.pt":
-            try:
-                ckpt = torch.load(path, map_location=device, weights_only=True)
-            except Exception as exc:
-                raise ValueError(f"{path} is not a readable wordrobe_lite model file ({exc})") from exc
-            if isinstance(ckpt, dict) and ckpt.get("format") == ASSET_FORMAT:
-                if ckpt.get("version") != ASSET_VERSION:
-                    raise ValueError(f"{path} has model-file version {ckpt.get('version')}; this wordrobe_lite "
-                                     f"reads {ASSET_VERSION}")
-                ckpt = dict(ckpt, model={k: (v.float() if v.is_floating_point() else v)
-                                         for k, v in ckpt["model"].items()})
-            else:
-                ckpt = read_checkpoint(path, map_location=device)
-        else:
-            ckpt = read_checkpoint(run, map_location=device)
+        ckpt = read_model(run, map_location=device)
         config = config_from_dict(ckpt["config"])
         model = GarmentUDF.from_config(config)
         model.load_state_dict(ckpt["model"])
@@ -150,13 +101,9 @@ class LatentSpace:
 
     def encode(self, mesh, seed: int = 0) -> np.ndarray:
         """Latent ``(L,)`` of a garment mesh in canonical metres (``config.n_points`` seeded surface points)."""
-        import trimesh
+        from ..geometry.mesh import sample_surface, to_network_mesh
 
-        from ..garments.frame import to_network
-        from ..data.udf import sample_surface
-
-        net = trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
-        pts, _ = sample_surface(net, self.config.n_points, np.random.default_rng(int(seed)))
+        pts, _ = sample_surface(to_network_mesh(mesh), self.config.n_points, np.random.default_rng(int(seed)))
         return self.encode_points(pts)
 
     # ------------------------------------------------------------------------------------------- decode
@@ -182,16 +129,14 @@ class LatentSpace:
 
     def decode(self, z, resolution: int = 128, level: str | None = None, progress: bool = False):
         """Open mesh of latent ``z`` (MeshUDF extraction in the network cube), in canonical metres."""
-        import trimesh
-
-        from ..garments.frame import from_network
-        from ..meshing.meshudf import extract_mesh
+        from ..geometry.mesh import from_network_mesh
+        from ..meshing import extract_mesh
 
         if int(resolution) < 8:
             raise ValueError(f"resolution must be at least 8, got {resolution}")
         mesh = extract_mesh(self.udf_function(z, level), bounds=((-1, -1, -1), (1, 1, 1)),
                             resolution=int(resolution), progress=progress)
-        return trimesh.Trimesh(from_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
+        return from_network_mesh(mesh)
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None):
         """Encode then decode a garment mesh (canonical metres in and out)."""
@@ -211,14 +156,3 @@ class LatentSpace:
         half = v * np.sqrt(np.clip(w, 0.0, None))
         eps = rng.standard_normal((int(n), len(self.latent_mean)))
         return self.latent_mean + float(temperature) * eps @ half.T
-
-    @staticmethod
-    def interpolate(z_a, z_b, steps: int = 5) -> np.ndarray:
-        """``steps`` latents ``(steps, L)`` on the straight line from ``z_a`` to ``z_b`` (both included)."""
-        if int(steps) < 2:
-            raise ValueError(f"steps must be >= 2 (both ends included), got {steps}")
-        za, zb = np.asarray(z_a, dtype=np.float64), np.asarray(z_b, dtype=np.float64)
-        if za.shape != zb.shape:
-            raise ValueError(f"latents differ in shape: {za.shape} vs {zb.shape}")
-        t = np.linspace(0.0, 1.0, int(steps))[:, None]
-        return (1 - t) * za[None] + t * zb[None]

@@ -39,20 +39,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
+from .. import config as _config
 from ..config import LatentConfig
+from .checkpoint import (CHECKPOINT, CKPT_FORMAT, CKPT_VERSION, CURVE, _config_mismatch, _rng_state, _save_checkpoint,
+                         _seed_everything, _set_rng_state, _write_metrics, config_to_dict, plot_loss_curve,
+                         read_checkpoint)
 
-CHECKPOINT = "checkpoint.pt"
-METRICS = "metrics.jsonl"
-CURVE = "loss_curve.png"
-CKPT_FORMAT = "wordrobe_lite.latent_checkpoint"
-CKPT_VERSION = 1
-STAGES = ("coarse", "fine")
+
+STAGES = _config.STAGES
 PLOT_EVERY_S = 60.0
-#: Config fields that may differ on resume (training length); every other field must match the checkpoint.
-#: (Changing the length of a stage also stretches its cosine learning-rate schedule from that step on.)
-RESUMABLE_FIELDS = ("epochs_coarse", "epochs_fine")
-LR_SCHEDULES = ("cosine", "constant")
+LR_SCHEDULES = _config.LR_SCHEDULES
 
 
 def learning_rate(config: LatentConfig, step: int, total: int) -> float:
@@ -64,57 +60,6 @@ def learning_rate(config: LatentConfig, step: int, total: int) -> float:
         return float(config.lr)
     t = min(max(step / (total - 1), 0.0), 1.0)
     return float(config.lr) * (config.lr_final + (1.0 - config.lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
-
-
-# ----------------------------------------------------------------------------------------------- config
-def config_to_dict(config: LatentConfig) -> dict:
-    """``config`` as plain JSON values (tuples become lists)."""
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(config).items()}
-
-
-def config_from_dict(d: dict) -> LatentConfig:
-    """Inverse of `config_to_dict` (unknown keys raise, so a newer checkpoint is not misread silently)."""
-    d = dict(d)
-    # fields added later, with the value that reproduces what older checkpoints trained
-    for name, old in (("latent_norm", False), ("query_mix", []), ("lr_schedule", "constant"),
-                      ("bn_calibration_every", 1), ("latent_estimator", "batch")):
-        d.setdefault(name, old)
-    names = {f.name for f in dataclasses.fields(LatentConfig)}
-    unknown = sorted(set(d) - names)
-    if unknown:
-        raise ValueError(f"checkpoint config has unknown fields {unknown}; it was written by a newer wordrobe_lite")
-    return LatentConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
-
-
-def _check_config(config: LatentConfig) -> None:
-    for name in ("latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
-                 "queries_per_garment"):
-        if int(getattr(config, name)) < 1:
-            raise ValueError(f"LatentConfig.{name} must be >= 1, got {getattr(config, name)}")
-    for name in ("epochs_coarse", "epochs_fine", "n_freqs"):
-        if int(getattr(config, name)) < 0:
-            raise ValueError(f"LatentConfig.{name} must be >= 0, got {getattr(config, name)}")
-    if config.lr_schedule not in LR_SCHEDULES:
-        raise ValueError(f"LatentConfig.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, got {config.lr_schedule!r}")
-    if not 0.0 <= float(config.lr_final) <= 1.0:
-        raise ValueError(f"LatentConfig.lr_final is a fraction of lr in [0, 1], got {config.lr_final}")
-    if int(config.bn_calibration_every) < 1:
-        raise ValueError(f"LatentConfig.bn_calibration_every must be >= 1, got {config.bn_calibration_every}")
-    if config.latent_norm and config.batch_size < 6:
-        raise ValueError(f"LatentConfig.latent_norm normalises each batch of codes, which needs batch_size >= 6 "
-                         f"(got {config.batch_size}); raise batch_size or set latent_norm=False")
-    if config.latent_estimator not in ("batch", "unbiased"):
-        raise ValueError(f"LatentConfig.latent_estimator must be 'batch' or 'unbiased', got {config.latent_estimator!r}")
-    if config.latent_estimator == "unbiased" and config.lambda_latent > 0 and config.batch_size < 4:
-        raise ValueError(f"LatentConfig.latent_estimator='unbiased' needs batch_size >= 4 (got {config.batch_size}); "
-                         "raise batch_size or set latent_estimator='batch'")
-    if config.k > config.n_points:
-        raise ValueError(f"LatentConfig.k = {config.k} exceeds n_points = {config.n_points}")
-    if config.stage1_target not in STAGES:
-        raise ValueError(f"LatentConfig.stage1_target must be 'coarse' or 'fine', got {config.stage1_target!r}")
-    if config.single_stage and config.epochs_fine != 0:
-        raise ValueError("LatentConfig.single_stage trains everything in stage 1: set epochs_fine = 0 "
-                         f"(got {config.epochs_fine}) and give its budget to epochs_coarse")
 
 
 def stage_level(config: LatentConfig, stage: str) -> str:
@@ -211,66 +156,6 @@ def _dist_env() -> tuple[int, int, int]:
     if dist.is_available() and dist.is_initialized():
         return dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", 0))
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
-
-
-def _rng_state() -> dict:
-    import torch
-
-    np_state = np.random.get_state()
-    state = {"torch": torch.get_rng_state(), "python": random.getstate(),
-             "numpy": (np_state[0], np_state[1].tolist(), int(np_state[2]), int(np_state[3]), float(np_state[4]))}
-    if torch.cuda.is_available():
-        state["cuda"] = torch.cuda.get_rng_state_all()
-    return state
-
-
-def _set_rng_state(state: dict) -> None:
-    import torch
-
-    torch.set_rng_state(state["torch"])
-    random.setstate(tuple(tuple(x) if isinstance(x, list) else x for x in state["python"]))
-    name, keys, pos, has_gauss, cached = state["numpy"]
-    np.random.set_state((name, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
-    if "cuda" in state and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-
-
-def _seed_everything(seed: int) -> None:
-    import torch
-
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.manual_seed(seed)
-
-
-def read_checkpoint(path, map_location="cpu") -> dict:
-    """Load a latent-space checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    import torch
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found; train a latent space first (`wordrobe train latent`)")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # truncated or foreign file
-        raise ValueError(f"{path} is not a readable wordrobe_lite checkpoint ({exc}); delete it and retrain") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
-        raise ValueError(f"{path} is not a wordrobe_lite latent checkpoint")
-    if ckpt.get("version") != CKPT_VERSION:
-        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}, this wordrobe_lite reads "
-                         f"{CKPT_VERSION}; retrain or use the matching package version")
-    return ckpt
-
-
-def _config_mismatch(saved: dict, config: LatentConfig) -> list[str]:
-    now = config_to_dict(config)
-    # checkpoints older than the ablation switches were trained with their defaults
-    defaults = config_to_dict(LatentConfig())
-    saved = {**{k: defaults[k] for k in ("stage1_target", "single_stage")}, **saved}
-    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
-            if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
 
 
 def _stage_modules(model, stage: str, single_stage: bool = False):
@@ -390,49 +275,6 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     return torch.stack([loss, l_dist, l_grad, l_lat]).detach().float()
 
 
-def _write_metrics(out: Path, history: list[dict]) -> None:
-    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in history)
-    fileio.atomic_write_bytes(out / METRICS, lines.encode("utf-8"))
-
-
-def plot_loss_curve(history: list[dict], path) -> Path:
-    """Save the per-step losses (log scale, both stages) of a metrics history as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    steps = [r for r in history if r.get("event") == "step"]
-    fig = Figure(figsize=(7, 3.5), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    x = np.arange(len(steps))
-    for key, style in (("loss", "-"), ("dist", "--"), ("grad", ":"), ("latent", "-.")):
-        y = [r.get(key) for r in steps]
-        if any(v is not None for v in y):
-            ax.plot(x, [np.nan if v is None else max(v, 1e-8) for v in y], style, label=key, linewidth=1.2)
-    for i in range(1, len(steps)):
-        if steps[i]["stage"] != steps[i - 1]["stage"]:
-            ax.axvline(i - 0.5, color="grey", linewidth=0.8)
-            ax.text(i, ax.get_ylim()[1] if steps else 1, " fine", va="top", fontsize=8)
-    ax.set_yscale("log")
-    ax.set_xlabel("step")
-    ax.set_ylabel("loss")
-    ax.set_title("latent space training")
-    if steps:
-        ax.legend(fontsize=8, loc="upper right")
-    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.14, top=0.9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return fileio.atomic_write_bytes(path, buf.getvalue())
-
-
-def _save_checkpoint(out: Path, state: dict) -> None:
-    import torch
-
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
-
-
 # ----------------------------------------------------------------------------------------------- train
 def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: str = "both",
                  resume: bool = False, seed: int = 0, progress: bool = True, callbacks=None, device=None):
@@ -453,8 +295,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
     from .. import __version__
     from .models import GarmentUDF
 
-    config = LatentConfig.default() if config is None else config
-    _check_config(config)
+    config = LatentConfig.default() if config is None else config  # checked when built (__post_init__)
     if stage not in ("both",) + STAGES:
         raise ValueError(f"stage must be 'both', 'coarse' or 'fine', got {stage!r}")
     plan = list(STAGES) if stage == "both" else [stage]

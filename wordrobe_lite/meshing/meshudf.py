@@ -572,16 +572,14 @@ def _face_filter(f: _Function, verts, faces, h: float, thresh_voxels: float):
 
 
 def _cleanup(mesh: trimesh.Trimesh, h: float, info: MeshingInfo) -> trimesh.Trimesh:
-    from ..geometry.metrics import _boundary_loops, _face_components
+    from ..geometry.mesh import clean
+    from ..geometry.topology import boundary_loops, face_components
 
     n0 = len(mesh.faces)
     # merge (near-)coincident vertices first: merging can make faces degenerate
-    mesh.merge_vertices(digits_vertex=int(max(0, -np.floor(np.log10(h * 1e-4)))))
-    mesh.update_faces(mesh.nondegenerate_faces(height=1e-9 * h))
-    mesh.update_faces(mesh.unique_faces())
-    mesh.remove_unreferenced_vertices()
+    mesh = clean(mesh, height=1e-9 * h, digits=int(max(0, -np.floor(np.log10(h * 1e-4)))))
     if len(mesh.faces):
-        labels = _face_components(mesh)
+        labels = face_components(mesh, "edge")
         area = np.bincount(labels, weights=mesh.area_faces)
         keep = area[labels] >= MIN_COMPONENT_VOXELS * h * h
         mesh.update_faces(keep)
@@ -589,7 +587,7 @@ def _cleanup(mesh: trimesh.Trimesh, h: float, info: MeshingInfo) -> trimesh.Trim
     info.n_faces_removed_cleanup = n0 - len(mesh.faces)
     # fill tiny holes (a few missing faces inside the surface), fan from the first vertex
     new = []
-    for loop in _boundary_loops(mesh):
+    for loop in boundary_loops(mesh):
         if len(loop) > SMALL_HOLE_EDGES:
             continue
         p = mesh.vertices[loop]
@@ -605,9 +603,9 @@ def _cleanup(mesh: trimesh.Trimesh, h: float, info: MeshingInfo) -> trimesh.Trim
 
 def _smooth_boundary(mesh: trimesh.Trimesh, lam: float, iterations: int) -> trimesh.Trimesh:
     """Laplacian smoothing of boundary vertices along the boundary only (MeshUDF post-process)."""
-    from ..geometry.metrics import _boundary_edges
+    from ..geometry.topology import boundary_edges
 
-    be = _boundary_edges(mesh)
+    be = boundary_edges(mesh)
     if len(be) == 0 or iterations <= 0:
         return mesh
     v = mesh.vertices.copy()

@@ -16,32 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from ..fileio import atomic_write_bytes, png_bytes, write_json
-
-MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
-
+from ..geometry.mesh import load_mesh as _load_mesh
 
 def load_mesh(path):
-    """Load a triangle mesh (OBJ/PLY/GLB/OFF/STL) keeping its UVs, with clear errors for bad files."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"mesh file {str(path)!r} does not exist; pass the path of an OBJ/PLY/GLB/OFF file")
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise ValueError(f"{path.name}: unsupported mesh format {path.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
-    if path.stat().st_size == 0:
-        raise ValueError(f"{path.name} is empty (0 bytes); re-export the mesh")
-    import trimesh
+    """Load a triangle mesh (OBJ/PLY/GLB/OFF/STL) keeping its UVs, with clear errors for bad files.
 
-    # Not garments.io.load_mesh_file: it merges vertices across UV seams (right for UDFs), which drops the UVs
-    # that texturing wants to reuse.  process=False keeps one vertex per (position, uv) pair.
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises assorted errors on corrupt files
-        raise ValueError(f"could not read {path.name} as a mesh ({type(exc).__name__}: {exc})") from exc
-    if isinstance(mesh, trimesh.Scene):
-        mesh = mesh.dump(concatenate=True)
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"{path.name} holds no triangle faces (a point cloud or empty file?); texturing needs faces")
-    return mesh
+    `wordrobe_lite.geometry.mesh.load_mesh` with ``merge_seams=False``: one vertex per (position, uv) pair, so the
+    mesh's own UVs can be reused.
+    """
+    return _load_mesh(path, merge_seams=False)
 
 
 def obj_text(vertices, faces, uv, mtl_name: str = "garment.mtl", material: str = "garment") -> str:

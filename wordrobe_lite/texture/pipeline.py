@@ -18,48 +18,17 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..config import TextureConfig
 from . import composite as _composite
 from .inpaint import inpaint_texture
 from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
-from .project import MIN_COS, blend, face_normals, project, texel_map, vertex_normals
+from ..geometry.mesh import check_mesh as _check_mesh, face_normals
+from .project import MIN_COS, blend, project, texel_map, vertex_normals
 from .uv import make_atlas
 
 METHODS = ("composite", "composite4", "multiview")
 MAX_PROMPT_CHARS = 1000
-
-
-@dataclass(frozen=True)
-class TextureConfig:
-    """Sizes of the texturing pipeline; ``resolution`` of `texture_mesh` overrides the texture size."""
-
-    resolution: int = 1024        # texture is resolution x resolution
-    view_size: int = 512          # pixel height of one view in the composite (front|back is view_size x 2 view_size)
-    padding: int = 4              # texels between UV charts (xatlas)
-    n_views: int = 8              # steps (generated views) of the multiview baseline
-    n_azimuths: int = 12          # multiview candidates: n_azimuths x elevations (Text2Tex: 36 candidates)
-    elevations: tuple = (-20.0, 10.0, 40.0)
-    refine_views: int = 0         # multiview refinement views after the K steps (Text2Tex's refinement)
-    max_faces: int = 500_000      # larger meshes are refused (decimate first)
-
-    @classmethod
-    def tiny(cls) -> "TextureConfig":
-        return cls(resolution=256, view_size=128, padding=2, n_views=8)
-
-    @classmethod
-    def default(cls) -> "TextureConfig":
-        return cls()
-
-    @classmethod
-    def paper(cls) -> "TextureConfig":
-        # Text2Tex: 36 candidate views, a longer generation schedule and a refinement pass
-        return cls(resolution=2048, view_size=512, padding=8, n_views=20, refine_views=6)
-
-    @classmethod
-    def preset(cls, name: str) -> "TextureConfig":
-        if name not in ("tiny", "default", "paper"):
-            raise ValueError(f"unknown preset {name!r} for TextureConfig; choose one of tiny, default, paper")
-        return getattr(cls, name)()
 
 
 @dataclass
@@ -129,18 +98,7 @@ def check_prompt(prompt) -> str:
 
 def check_mesh(mesh, max_faces: int = 500_000) -> None:
     """Refuse meshes that cannot be textured, with the reason and the fix."""
-    if mesh is None or not hasattr(mesh, "faces") or not hasattr(mesh, "vertices"):
-        raise ValueError("expected a trimesh.Trimesh; load the file with wordrobe_lite.texture.export.load_mesh")
-    nf = len(mesh.faces)
-    if nf == 0:
-        raise ValueError("the mesh has no faces (a point cloud?); texturing needs a triangle mesh")
-    if nf > max_faces:
-        raise ValueError(f"the mesh has {nf} faces, more than max_faces={max_faces}; decimate it first "
-                         "(e.g. fast_simplification.simplify) or raise max_faces")
-    if not np.isfinite(np.asarray(mesh.vertices, dtype=np.float64)).all():
-        raise ValueError("the mesh has NaN/inf vertex coordinates; repair or re-export it")
-    if float(mesh.area) <= 1e-12:
-        raise ValueError("the mesh has zero surface area (every face is degenerate); nothing to texture")
+    _check_mesh(mesh, "the mesh", purpose="texture", area=True, max_faces=max_faces)
 
 
 def resolve_generator(backend):

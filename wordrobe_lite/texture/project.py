@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.mesh import face_normals
 from .raster import rasterize
 
 MIN_COS = 0.08      # a view sees a point *well* when it faces the camera at least this much (about 85 degrees)
@@ -38,12 +39,6 @@ class TexelMap:
     bary: np.ndarray
     points: np.ndarray
     normals: np.ndarray
-
-
-def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit face normals (zero for degenerate faces)."""
-    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.mesh import clean
+from ..geometry.topology import face_components
 from .raster import coverage_count
 
 
@@ -95,27 +97,12 @@ def check_uvs(uv, faces, n_vertices: int, resolution: int = 512, vertices=None) 
 
 def _charts_from_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     """Connected components of faces sharing a (UV-split) vertex."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    f = len(faces)
-    rows = np.repeat(np.arange(f), 3)
-    a = coo_matrix((np.ones(3 * f), (rows, faces.reshape(-1))), shape=(f, n_vertices)).tocsr()
-    adj = a @ a.T
-    _, labels = connected_components(adj, directed=False)
-    return labels.astype(np.int32)
+    return face_components(faces, "vertex", n_vertices).astype(np.int32)
 
 
 def clean_mesh(mesh):
     """Merge duplicate vertices, drop degenerate/duplicate faces and unused vertices (a copy, no UVs)."""
-    import trimesh
-
-    m = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=False)
-    m.merge_vertices(merge_tex=True, merge_norm=True)
-    m.update_faces(m.nondegenerate_faces(height=1e-10))
-    m.update_faces(m.unique_faces())
-    m.remove_unreferenced_vertices()
-    return m
+    return clean(mesh, height=1e-10)
 
 
 def mesh_uvs(mesh):

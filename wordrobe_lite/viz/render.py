@@ -161,8 +161,9 @@ def _camera_pose(view, vf: ViewFrame) -> np.ndarray:
 
 
 def _check_mesh(mesh) -> None:
-    if mesh is None or len(getattr(mesh, "faces", ())) == 0:
-        raise ValueError("cannot render a mesh without faces; load a triangle mesh (OBJ/PLY/GLB) first")
+    from ..geometry.mesh import check_mesh
+
+    check_mesh(mesh, purpose="rendering")
 
 
 def _scene_mesh(mesh, pyrender, toward=None):

@@ -1,0 +1,77 @@
+"""``wordrobe train``: the training group (``train latent``: the garment latent space, notebook 01).
+
+``train`` is a group so that other trainers can join it: `train_subparsers` returns its subcommand table
+(created on first use), e.g. ``train_subparsers(subparsers).add_parser("mapping", ...)``.
+"""
+from __future__ import annotations
+
+from ..config import LatentConfig
+from . import group_subparsers
+
+
+def train_subparsers(subparsers):
+    """The ``wordrobe train`` group's subcommand table, creating the ``train`` command on first use."""
+    return group_subparsers(subparsers, "train", "train the networks (latent space, ...)")
+
+
+def add_parser(subparsers) -> None:
+    """Register ``wordrobe train latent``."""
+    sub = train_subparsers(subparsers)
+    p = sub.add_parser(
+        "latent", help="train the garment latent space (DGCNN encoder + coarse/fine UDF decoders)",
+        description="Two-stage DrapeNet/WordRobe training on a dataset from `wordrobe data make`: stage 'coarse' "
+                    "(encoder + coarse decoder), then stage 'fine' (residual fine decoder, stage 1 frozen). "
+                    "Writes checkpoint.pt, metrics.jsonl and loss_curve.png into --out after every epoch. "
+                    "Scale out with `torchrun --nproc_per_node N -m wordrobe_lite.cli train latent ...`.")
+    p.add_argument("--data", required=True, help="dataset folder (index.json + garments)")
+    p.add_argument("--out", required=True, help="run folder for checkpoint.pt, metrics.jsonl, loss_curve.png")
+    p.add_argument("--preset", default="default", choices=LatentConfig.preset_names(),
+                   help="LatentConfig preset: tiny (CI, seconds), default (laptop CPU), paper (GPU), ablation "
+                        "(the shared budget of experiments/latent_ablation.py)")
+    p.add_argument("--stage", default="both", choices=("both", "coarse", "fine"),
+                   help="which stage(s) to train; 'fine' continues a run whose coarse stage is complete")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted run in --out exactly")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same weights)")
+    p.add_argument("--epochs", type=int, nargs="+", metavar="N",
+                   help="epochs: one value for both stages, or two values COARSE FINE")
+    p.add_argument("--batch-size", type=int, help="garments per step (per process)")
+    p.add_argument("--lr", type=float, help="AdamW learning rate")
+    p.add_argument("--bf16", action="store_true", help="bfloat16 autocast (fp32 weights)")
+    p.add_argument("--device", help="torch device (default: cuda when available, else cpu)")
+    p.add_argument("--threads", type=int, help="torch CPU threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_train_latent)
+
+
+def _train_latent(args) -> int:
+    import dataclasses
+
+    config = LatentConfig.preset(args.preset)
+    changes = {}
+    if args.epochs is not None:
+        if len(args.epochs) > 2 or min(args.epochs) < 0:
+            raise ValueError(f"--epochs takes one or two non-negative numbers (COARSE [FINE]), got {args.epochs}")
+        changes.update(epochs_coarse=args.epochs[0], epochs_fine=args.epochs[-1])
+    if args.batch_size is not None:
+        changes["batch_size"] = args.batch_size
+    if args.lr is not None:
+        if args.lr <= 0:
+            raise ValueError(f"--lr must be positive, got {args.lr}")
+        changes["lr"] = args.lr
+    if args.bf16:
+        changes["bf16"] = True
+    config = dataclasses.replace(config, **changes)
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    from ..latent.checkpoint import CHECKPOINT
+    from ..latent.train import train_latent
+
+    train_latent(args.data, args.out, config, stage=args.stage, resume=args.resume, seed=args.seed,
+                 progress=not args.no_progress, device=args.device)
+    import os
+
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(f"latent space trained: {args.out}/{CHECKPOINT}")
+    return 0
