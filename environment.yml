@@ -1,5 +1,5 @@
 # conda env create -f environment.yml && conda activate wordrobe
-# Minor-level pins. Comments name the notebooks (nb) that need each package.
+# Minor-level pins. Comments name the notebooks (nb 00, 01, 02, 04) or the parts that need each package.
 name: wordrobe
 channels:
   - conda-forge
@@ -7,8 +7,8 @@ dependencies:
   - python=3.11
   - pip
   - pip:
-      # torch: pinned CPU build (all notebooks). On a CPU machine install it first from the CPU wheels so pip never pulls a CUDA build
-      - torch==2.13.0
+      # torch: pinned CPU build (all notebooks); on a CPU machine install it first from the CPU wheels so pip never pulls a CUDA build
+      - torch==2.13.0            # the library needs torch>=2.4,<3
       - numpy>=2.0,<2.5          # all notebooks
       - scipy>=1.11,<1.18        # nb 00 (UDF sampling), 01 (meshing)
       - trimesh>=4.4,<5.3        # all notebooks: mesh I/O and processing
@@ -24,12 +24,12 @@ dependencies:
       - tqdm>=4.66,<4.71         # progress bars everywhere
       - rtree>=1.0,<1.5          # trimesh proximity (bench baselines)
       - jupyterlab>=4.2,<4.7     # running the notebooks
-      - ipywidgets>=8.1,<8.2     # nb 02, 05, 06: sliders and the instructor studio
+      - ipywidgets>=8.1,<8.2     # nb 02: the interpolation slider
       - ipykernel>=6,<8
-      - onnxruntime>=1.18,<1.33  # nb 03: ONNX export of the embedder
+      - onnxruntime>=1.18,<1.33  # extra [real]: ONNX export (the planned text-to-garment embedder)
       - onnx>=1.16,<1.24
       - onnxscript>=0.1,<0.8
-      - transformers>=4.46,<5.28 # nb 03: real CLIP backend (weights from a local folder / HF cache)
+      - transformers>=4.46,<5.28 # nb 04 (ControlNet backend's text encoder); the planned real CLIP backend
       - diffusers>=0.31,<0.44    # nb 04: real ControlNet backend (weights from a local folder / HF cache)
       - pytest>=8,<10            # tests
       - nbmake>=1.5,<1.6         # tests: executes every notebook

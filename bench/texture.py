@@ -102,7 +102,8 @@ def main(argv=None) -> int:
         pass
     from dataclasses import replace
 
-    from wordrobe_lite.texture.pipeline import TextureConfig, texture_mesh
+    from wordrobe_lite.config import TextureConfig
+    from wordrobe_lite.texture.pipeline import texture_mesh
 
     mesh, name = _garment(args.mesh, args.faces)
     print(f"garment: {name}, {len(mesh.faces)} faces; texture {args.resolution}^2; backend {args.backend}")

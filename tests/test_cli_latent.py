@@ -6,14 +6,13 @@ import pytest
 
 from wordrobe_lite.cli import main
 
-from fakes import make_fake_dataset
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(fakes, tmp_path_factory):
     """A fake dataset and a tiny model trained long enough (30 coarse epochs) to decode surfaces."""
     root = tmp_path_factory.mktemp("cli_latent")
-    data = make_fake_dataset(root / "data")
+    data = fakes.make_fake_dataset(root / "data")
     rc = main(["train", "latent", "--data", str(data), "--out", str(root / "run"), "--preset", "tiny",
                "--epochs", "30", "1", "--lr", "5e-3", "--no-progress"])
     assert rc == 0

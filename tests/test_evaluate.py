@@ -8,10 +8,9 @@ import pytest
 
 from wordrobe_lite.config import LatentConfig
 
-from fakes import DATA_CFG, cone_tube as _tube, make_fake_dataset
 
 
-def make_split_dataset(root):
+def make_split_dataset(fakes, root):
     """Skirt-like tubes: 5 seen/train, 1 seen/test ('skirt_2_panels'), 2 unseen/test ('skirt_waistband').
 
     The test tubes' sizes lie between those of the training tubes (a tiny model interpolates, not extrapolates).
@@ -23,22 +22,22 @@ def make_split_dataset(root):
     entries = []
     for cat, group, split, i in specs:
         rt, rb = 0.14 + 0.015 * i, 0.18 + 0.04 * i
-        mesh = _tube(rt, rb, 1.05, 0.55 + 0.03 * i)
+        mesh = fakes.cone_tube(rt, rb, 1.05, 0.55 + 0.03 * i)
         gid = f"{cat}_{int(10 * i):04d}"
         entry = {"id": gid, "category": cat, "group": group, "split": split, "seed": int(10 * i),
                  "params": {"top": rt, "bottom": rb}, "captions": ["a skirt"], "path": f"{cat}/{gid}",
                  "source": "procedural"}
-        entries.append(dataset.write_garment(root, entry, mesh, DATA_CFG, np.random.default_rng([7, int(10 * i)])))
-    dataset.write_index(root, 0, dataset.config_dict(DATA_CFG), entries)
+        entries.append(dataset.write_garment(root, entry, mesh, fakes.DATA_CFG, np.random.default_rng([7, int(10 * i)])))
+    dataset.write_index(root, 0, dataset.config_dict(fakes.DATA_CFG), entries)
     return root
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(fakes, tmp_path_factory):
     from wordrobe_lite.latent.train import train_latent
 
     root = tmp_path_factory.mktemp("evaluate")
-    data = make_split_dataset(root / "data")
+    data = make_split_dataset(fakes, root / "data")
     cfg = LatentConfig.tiny()
     import dataclasses
 
@@ -112,7 +111,7 @@ def test_evaluate_numbers_schema_and_determinism(trained):
     assert [p["alpha"] for p in res2["interpolation"]["pairs"]] != [p["alpha"] for p in it["pairs"]]
 
 
-def test_evaluate_errors(trained, tmp_path):
+def test_evaluate_errors(fakes, trained, tmp_path):
     from wordrobe_lite.latent.evaluate import evaluate_latent
 
     data, run = trained
@@ -123,7 +122,7 @@ def test_evaluate_errors(trained, tmp_path):
     with pytest.raises(FileNotFoundError, match="index.json"):
         evaluate_latent(run, tmp_path / "nodata", progress=False)
 
-    seen_only = make_fake_dataset(tmp_path / "seen_only")
+    seen_only = fakes.make_fake_dataset(tmp_path / "seen_only")
     with pytest.raises(ValueError, match="no test garments in split 'unseen'"):
         evaluate_latent(run, seen_only, split="unseen", progress=False)
     with pytest.raises(ValueError, match="resolution"):
@@ -153,7 +152,7 @@ def test_evaluate_cli_writes_json(trained, tmp_path, capsys):
         main(["evaluate", "latent", str(run), "--data", str(data), "--split", "train"])
 
 
-def test_ablation_switches_train_what_they_say(tmp_path):
+def test_ablation_switches_train_what_they_say(fakes, tmp_path):
     """single_stage trains encoder + both decoders in one stage on the fine GT; stage1_target='fine' fits the
     coarse decoder to the fine GT; the defaults reproduce the two-stage method."""
     import dataclasses
@@ -164,7 +163,7 @@ def test_ablation_switches_train_what_they_say(tmp_path):
     from wordrobe_lite.latent.train import TrainSet, stage_level, stage_target, train_latent
 
 
-    data = make_fake_dataset(tmp_path / "data")
+    data = fakes.make_fake_dataset(tmp_path / "data")
     tiny = dataclasses.replace(LatentConfig.tiny(), epochs_coarse=1, epochs_fine=0)
     single = dataclasses.replace(tiny, single_stage=True)
     direct = dataclasses.replace(tiny, stage1_target="fine")

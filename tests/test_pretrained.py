@@ -35,11 +35,10 @@ def measured_unseen_p2s() -> float:
     return float(res["overall"]["p2s"])
 
 
-@pytest.fixture(scope="module")
-def space():
-    from wordrobe_lite.latent import LatentSpace
-
-    return LatentSpace.pretrained()
+@pytest.fixture
+def space(pretrained_space):
+    """The shipped model, loaded once per session (conftest.py)."""
+    return pretrained_space
 
 
 def test_pretrained_loads_small_and_complete(space):

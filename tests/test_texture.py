@@ -10,22 +10,12 @@ from wordrobe_lite.viz import render
 from wordrobe_lite.texture import composite as C
 from wordrobe_lite.texture.inpaint import harmonic_fill
 from wordrobe_lite.texture.metrics import cross_view_consistency, seam_discontinuity
-from wordrobe_lite.texture.pipeline import TextureConfig, texture_mesh
+from wordrobe_lite.config import TextureConfig
+from wordrobe_lite.texture.pipeline import texture_mesh
 from wordrobe_lite.texture.project import texel_map
 from wordrobe_lite.texture.raster import coverage_count, rasterize
 from wordrobe_lite.texture.uv import check_uvs, make_atlas
 
-from fakes import PositionGenerator, tube
-
-
-class ViewDependentGenerator(PositionGenerator):
-    """Deliberately inconsistent: each half of the image gets a different colour scheme."""
-
-    def generate(self, depth, mask, prompt, seed=0, surface=None, normals=None):
-        res = super().generate(depth, mask, prompt, seed, surface, normals)
-        w = depth.shape[1]
-        res.image[:, w // 2:] = 255 - res.image[:, w // 2:]
-        return res
 
 
 def test_rasterize_depth_test_and_coverage_count():
@@ -47,8 +37,8 @@ def test_rasterize_depth_test_and_coverage_count():
     assert (f2 == -1).all()
 
 
-def test_composite_layout_mirroring_and_exact_positions():
-    mesh = tube()
+def test_composite_layout_mirroring_and_exact_positions(fakes):
+    mesh = fakes.tube()
     marker = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
     marker.apply_translation((0.15, 1.3, 0.0))  # on the garment's left (+X), visible from front and back
     mesh = trimesh.util.concatenate([mesh, marker])
@@ -82,8 +72,8 @@ def test_composite_layout_mirroring_and_exact_positions():
     assert np.allclose(comp.camera_normals()[comp.view == 1][:, 2], np.einsum("ij,j->i", comp.normals[comp.view == 1], back.toward), atol=1e-5)
 
 
-def test_composite_depth_agrees_with_the_renderer():
-    mesh = tube()
+def test_composite_depth_agrees_with_the_renderer(fakes):
+    mesh = fakes.tube()
     comp = C.make_composite(mesh, size=(96, 192))
     tile = comp.tiles[0]
     depth, mask = render.orthographic_depth(mesh, "front", size=tile.shape, extent=tile.extent)
@@ -97,8 +87,8 @@ def test_composite_depth_agrees_with_the_renderer():
     assert (comp.mask[:, :96] != mask).mean() < 0.02
 
 
-def test_composite4_and_single_views():
-    mesh = tube()
+def test_composite4_and_single_views(fakes):
+    mesh = fakes.tube()
     comp = C.make_composite4(mesh, size=(128, 128))
     assert [t.name for t in comp.tiles] == ["front", "back", "left", "right"]
     assert set(np.unique(comp.view)) == {-1, 0, 1, 2, 3}
@@ -125,7 +115,7 @@ def _plane_with_uvs(uv_fn):
                            visual=trimesh.visual.TextureVisuals(uv=uv))
 
 
-def test_uv_reuse_versus_xatlas():
+def test_uv_reuse_versus_xatlas(fakes):
     good = _plane_with_uvs(lambda uv: 0.1 + 0.8 * uv)
     ok, reason, stats = check_uvs(good.visual.uv, good.faces, len(good.vertices))
     assert ok, reason
@@ -142,9 +132,9 @@ def test_uv_reuse_versus_xatlas():
     # tiled UVs and missing UVs
     tiled = _plane_with_uvs(lambda uv: uv * 3)
     assert not check_uvs(tiled.visual.uv, tiled.faces, len(tiled.vertices))[0]
-    assert make_atlas(tube(), resolution=128).reason.startswith("projection charts (the mesh has no UVs")
+    assert make_atlas(fakes.tube(), resolution=128).reason.startswith("projection charts (the mesh has no UVs")
     with pytest.raises(ValueError, match="unwrap"):
-        make_atlas(tube(), unwrap="lscm")
+        make_atlas(fakes.tube(), unwrap="lscm")
 
 
 def _mc_hemisphere(n=40):
@@ -180,9 +170,9 @@ def test_unwraps_keep_a_marching_cubes_mesh_in_few_sound_charts(unwrap, max_char
     assert not ((a >= 0) & (b >= 0) & (a != b)).any()
 
 
-def test_projection_recovers_a_position_coloured_surface():
-    mesh = tube()
-    gen = PositionGenerator(*mesh.bounds)
+def test_projection_recovers_a_position_coloured_surface(fakes):
+    mesh = fakes.tube()
+    gen = fakes.PositionGenerator(*mesh.bounds)
     res = texture_mesh(mesh, "position colours", backend=gen, resolution=256, progress=False,
                        config=TextureConfig.tiny())
     assert gen.calls == 1
@@ -201,12 +191,12 @@ def test_projection_recovers_a_position_coloured_surface():
     assert res.texture.shape == (256, 256, 3) and res.texture.dtype == np.uint8
 
 
-def test_inpainting_fills_everything_along_the_surface():
+def test_inpainting_fills_everything_along_the_surface(fakes):
     # a closed box: the composite cannot see the top and bottom faces well -> coverage < 1 before inpainting
     box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
     box.apply_translation((0, 1.0, 0))
     box = box.subdivide().subdivide()
-    gen_box = PositionGenerator(*box.bounds)
+    gen_box = fakes.PositionGenerator(*box.bounds)
     res = texture_mesh(box, "x", backend=gen_box, resolution=128, config=TextureConfig.tiny(), progress=False)
     assert res.coverage < 0.8  # top and bottom are unseen by front/back
     assert res.coverage_after == 1.0  # ... and inpainting leaves no hole
@@ -229,10 +219,19 @@ def test_inpainting_fills_everything_along_the_surface():
     assert outside.any() and (res.texture[outside].sum(axis=1) > 0).mean() > 0.99
 
 
-def test_seam_metric_separates_consistent_from_inconsistent_views():
-    mesh = tube()
-    good = texture_mesh(mesh, "x", backend=PositionGenerator(*mesh.bounds), resolution=128,
+def test_seam_metric_separates_consistent_from_inconsistent_views(fakes):
+    mesh = fakes.tube()
+    good = texture_mesh(mesh, "x", backend=fakes.PositionGenerator(*mesh.bounds), resolution=128,
                         config=TextureConfig.tiny(), progress=False)
+    class ViewDependentGenerator(fakes.PositionGenerator):
+        """Deliberately inconsistent: each half of the image gets a different colour scheme."""
+
+        def generate(self, depth, mask, prompt, seed=0, surface=None, normals=None):
+            res = super().generate(depth, mask, prompt, seed, surface, normals)
+            w = depth.shape[1]
+            res.image[:, w // 2:] = 255 - res.image[:, w // 2:]
+            return res
+
     bad = texture_mesh(mesh, "x", backend=ViewDependentGenerator(*mesh.bounds), resolution=128,
                        config=TextureConfig.tiny(), progress=False)
     assert good.seam["n_seam_edges"] > 0
@@ -266,10 +265,10 @@ def test_nearest_fill_continues_stripes_across_an_unseen_band_whatever_the_windi
     assert np.allclose(fill, fill2)
 
 
-def test_vertex_normals_survive_inconsistent_winding():
+def test_vertex_normals_survive_inconsistent_winding(fakes):
     from wordrobe_lite.texture.project import vertex_normals
 
-    mesh = tube()
+    mesh = fakes.tube()
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces).copy()
     ref = vertex_normals(v, f)
     f[::2] = f[::2, ::-1]   # every other face wound inwards: plain normal sums would nearly cancel

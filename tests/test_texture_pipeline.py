@@ -10,18 +10,18 @@ from PIL import Image
 
 from wordrobe_lite.cli import main
 from wordrobe_lite.texture.export import export_result, load_mesh
-from wordrobe_lite.texture.pipeline import TextureConfig, texture_mesh
+from wordrobe_lite.config import TextureConfig
+from wordrobe_lite.texture.pipeline import texture_mesh
 
-from fakes import PositionGenerator, tube
 
 TINY = TextureConfig.tiny()
 
 
-def test_methods_compare_on_the_same_garment():
-    mesh = tube()
+def test_methods_compare_on_the_same_garment(fakes):
+    mesh = fakes.tube()
     out = {}
     for method in ("composite", "composite4", "multiview"):
-        gen = PositionGenerator(*mesh.bounds)
+        gen = fakes.PositionGenerator(*mesh.bounds)
         res = texture_mesh(mesh, "position colours", backend=gen, method=method, resolution=128, config=TINY,
                            progress=False)
         out[method] = (res, gen.calls)
@@ -36,7 +36,7 @@ def test_methods_compare_on_the_same_garment():
     assert np.unique(out["multiview"][0].label).size > 3
 
 
-def test_multiview_baseline_chooses_next_best_views_and_keeps_what_is_painted():
+def test_multiview_baseline_chooses_next_best_views_and_keeps_what_is_painted(fakes):
     from dataclasses import replace
 
     from wordrobe_lite.texture.multiview import candidate_views, paint_multiview
@@ -44,7 +44,7 @@ def test_multiview_baseline_chooses_next_best_views_and_keeps_what_is_painted():
 
     cands = candidate_views(12, (-20.0, 10.0, 40.0))
     assert len(cands) == 36 and cands[0] == (0.0, 10.0)   # the front-most candidate first
-    mesh = tube()
+    mesh = fakes.tube()
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     pts, nrm = v, vertex_normals(v, f)
 
@@ -75,15 +75,15 @@ def test_multiview_baseline_chooses_next_best_views_and_keeps_what_is_painted():
     gen2 = Flat()
     out = paint_multiview(mesh, pts, nrm, gen2, "x", 0, view_size=96, n_views=4, refine_views=2)
     assert gen2.calls == 6 and len(out[6].refined) == 2
-    res = texture_mesh(mesh, "x", backend=PositionGenerator(*mesh.bounds), method="multiview", resolution=64,
+    res = texture_mesh(mesh, "x", backend=fakes.PositionGenerator(*mesh.bounds), method="multiview", resolution=64,
                        config=replace(TINY, n_views=3, refine_views=1), progress=False)
     rep = res.report()
     assert rep["multiview"]["n_candidates"] == 36 and rep["multiview"]["n_generator_calls"] == 4
     assert rep["n_generator_calls"] == 4 and "select" in res.timings
 
 
-def test_procedural_backend_is_deterministic_and_understands_the_prompt(tmp_path):
-    mesh = tube()
+def test_procedural_backend_is_deterministic_and_understands_the_prompt(fakes, tmp_path):
+    mesh = fakes.tube()
     a = texture_mesh(mesh, "red and white vertical stripes", resolution=128, config=TINY, seed=3, progress=False)
     b = texture_mesh(mesh, "red and white vertical stripes", resolution=128, config=TINY, seed=3, progress=False)
     assert np.array_equal(a.texture, b.texture)
@@ -100,8 +100,8 @@ def test_procedural_backend_is_deterministic_and_understands_the_prompt(tmp_path
     assert ra == rb
 
 
-def test_export_files_load_back_with_their_texture(tmp_path):
-    mesh = tube()
+def test_export_files_load_back_with_their_texture(fakes, tmp_path):
+    mesh = fakes.tube()
     res = texture_mesh(mesh, "navy blue denim", resolution=128, config=TINY, progress=False)
     paths = export_result(res, tmp_path, preview_size=64)
     names = {"garment.obj", "garment.mtl", "texture.png", "garment.glb", "depth_composite.png",
@@ -139,8 +139,8 @@ def test_cli_textures_a_real_garment(real_garments_dir, tmp_path, capsys):
     assert load_mesh(tmp_path / "o" / "garment.obj").visual.uv is not None
 
 
-def test_bad_inputs(tmp_path, capsys):
-    mesh = tube()
+def test_bad_inputs(fakes, tmp_path, capsys):
+    mesh = fakes.tube()
     with pytest.raises(ValueError, match="prompt is empty"):
         texture_mesh(mesh, "   ", config=TINY, progress=False)
     with pytest.raises(ValueError, match="prompt must be a string"):

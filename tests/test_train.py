@@ -13,14 +13,13 @@ import torch
 from wordrobe_lite.config import LatentConfig
 from wordrobe_lite.latent.losses import dist_loss, grad_loss, latent_loss, udf_labels
 
-from fakes import make_fake_dataset
 
 TINY = LatentConfig.tiny()
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory):
-    return make_fake_dataset(tmp_path_factory.mktemp("fake_data"))
+def data_dir(fakes, tmp_path_factory):
+    return fakes.make_fake_dataset(tmp_path_factory.mktemp("fake_data"))
 
 
 def _state(model):

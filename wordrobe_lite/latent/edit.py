@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["interpolate", "interpolation_path", "traverse", "top_k_dimensions", "edit_top_k",
-           "LatentStatistics", "latent_statistics", "latent_covariance", "off_diagonal_energy", "per_dimension_variance"]
+           "LatentStatistics", "latent_statistics", "latent_std", "effective_rank", "latent_covariance", "off_diagonal_energy", "per_dimension_variance"]
 
 INTERPOLATION_MODES = ("linear", "slerp")
 
@@ -179,6 +179,16 @@ class LatentStatistics:
         """Per-dimension variance ``(L,)`` (the covariance's diagonal)."""
         return np.diag(self.covariance).copy()
 
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of the covariance, largest first (clipped at 0)."""
+        return np.clip(np.linalg.eigvalsh(self.covariance)[::-1], 0.0, None)
+
+    @property
+    def effective_rank(self) -> float:
+        """``(sum w)^2 / sum w^2`` of the covariance's eigenvalues ``w``: how many dimensions carry the variance."""
+        return effective_rank(self.covariance)
+
     def dimensions_by_variance(self) -> np.ndarray:
         """Dimension indices sorted by decreasing variance (ties: lower index first)."""
         return np.argsort(-self.variance, kind="stable").astype(np.int64)
@@ -232,3 +242,18 @@ def off_diagonal_energy(cov) -> float:
 def per_dimension_variance(z) -> np.ndarray:
     """Unbiased variance of each latent dimension (D,)."""
     return np.var(_as_2d(z), axis=0, ddof=1)
+
+
+def latent_std(cov) -> np.ndarray:
+    """Per-dimension standard deviation ``(L,)`` from a covariance ``(L, L)`` (e.g. ``LatentSpace.latent_cov``)."""
+    c = np.asarray(cov, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] != c.shape[1]:
+        raise ValueError(f"cov must be a square matrix, got shape {c.shape}")
+    return np.sqrt(np.clip(np.diag(c), 0.0, None))
+
+
+def effective_rank(cov) -> float:
+    """``(sum w)^2 / sum w^2`` of the eigenvalues ``w`` of ``cov`` (clipped at 0): 1 for one dominant direction,
+    L for an isotropic covariance."""
+    w = np.clip(np.linalg.eigvalsh(np.asarray(cov, dtype=np.float64)), 0.0, None)
+    return float(w.sum() ** 2 / (w ** 2).sum()) if w.sum() > 0 else 0.0

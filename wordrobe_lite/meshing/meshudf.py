@@ -793,3 +793,34 @@ def extract_mesh(
                       "extracted surface); returning an empty mesh. Try a larger filter_voxels.", stacklevel=2)
         return finish(trimesh.Trimesh())
     return finish(mesh)
+
+
+# --------------------------------------------------------------------------------------
+# single steps (notebook 01 shows them one at a time; `extract_mesh` runs them all)
+
+
+def refine_threshold(voxel_size: float) -> float:
+    """UDF below which a block of a coarse level of voxel ``voxel_size`` is refined (``REFINE_VOXELS`` voxels)."""
+    return REFINE_VOXELS * float(voxel_size)
+
+
+def marching_cubes_step(info: MeshingInfo) -> trimesh.Trimesh:
+    """Step 4 alone, from the grids of ``extract_mesh(..., return_info=True)``: marching cubes of the pseudo-signed
+    UDF restricted to the candidate cubes, before the face filter and the clean-up (network units)."""
+    if info.udf is None or info.pseudo_signs is None or info.candidate_cubes is None:
+        raise ValueError("info has no grids: call extract_mesh(..., return_info=True) (keep_grids=True)")
+    h = info.voxel_size
+    mag = np.maximum(info.udf, 1e-6 * h)
+    fld = np.where(info.pseudo_signs < 0, -mag, mag).astype(np.float32)
+    verts, faces = _marching_cubes(fld, info.candidate_cubes, np.asarray(info.origin, dtype=np.float64), h)
+    return trimesh.Trimesh(verts, faces, process=False)
+
+
+def face_filter(udf_fn: Callable, mesh, voxel_size: float, filter_voxels: float = FILTER_VOXELS,
+                batch_size: int = 65536) -> tuple[np.ndarray, float]:
+    """Step 5's face filter alone: ``(keep (F,) bool, threshold)``; a face is kept when the UDF at its vertices,
+    edge midpoints and centroid stays below ``filter_voxels * voxel_size`` plus the median UDF at the vertices."""
+    f = _Function(udf_fn, None, batch_size, None)
+    keep, _, threshold = _face_filter(f, np.asarray(mesh.vertices, dtype=np.float64),
+                                      np.asarray(mesh.faces, dtype=np.int64), float(voxel_size), float(filter_voxels))
+    return keep, threshold
