@@ -1,7 +1,10 @@
 """wordrobe_lite: text-guided, textured, simulation-ready 3D garments on a laptop CPU.
 
-A small, readable implementation of WordRobe (Srivastava et al., CVPR 2024). Importing the package has no
-side effects; the submodules are imported explicitly, e.g. ``from wordrobe_lite import garments, udf``.
+A small, readable implementation of WordRobe (Srivastava et al., CVPR 2024).  The subpackages mirror the
+notebooks: ``garments`` and ``data`` (notebook 00), ``latent`` and ``meshing`` (notebooks 01-02), ``texture``
+(notebook 04), on one geometry core (``geometry``) with ``viz`` for display and ``commands`` for the CLI.
+Importing the package has no side effects; import what you use, e.g.
+``from wordrobe_lite.data import udf`` or ``from wordrobe_lite.latent import LatentSpace``.
 """
 __version__ = "0.1.0"
 

@@ -1,4 +1,4 @@
-"""Atomic, byte-deterministic file writing: JSON, NPZ and OBJ (introduced in notebook 01).
+"""Atomic, byte-deterministic file writing: JSON, NPZ and OBJ (introduced in notebook 00, where the dataset is written).
 
 Every writer here builds the whole file in memory, writes it to a temporary file in the destination folder and
 moves it into place with ``os.replace``, so a reader never sees a half-written file and an interrupted run leaves

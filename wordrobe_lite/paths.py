@@ -1,4 +1,4 @@
-"""Where wordrobe_lite keeps what notebooks and commands share: the cache folder and shipped assets.
+"""Where wordrobe_lite keeps what notebooks and commands share: the cache folder and shipped assets (notebook 00).
 
 Notebooks run on their own: each loads what an earlier notebook produced from ``cache_dir()`` or builds a small
 version itself there.  Set ``WORDROBE_CACHE`` to move the cache (default ``~/.cache/wordrobe_lite``).

@@ -1,4 +1,4 @@
-"""``wordrobe data ...``: make, import, inspect and render garment datasets."""
+"""``wordrobe data ...`` (notebook 00): make, import, inspect and render garment datasets."""
 from __future__ import annotations
 
 import json

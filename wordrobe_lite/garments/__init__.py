@@ -1,4 +1,4 @@
-"""Garments: the canonical frame, the procedural T-pose generator and loaders for real meshes.
+"""Garments (notebook 00): the canonical frame, the procedural T-pose generator and loaders for real meshes.
 
 ``generate(category, seed)`` builds one open, edge-manifold garment mesh of one of the 19 `CATEGORIES`
 (12 `SEEN` for training, 7 `UNSEEN` for testing, as in the Korosteleva & Lee 2021 dataset used by WordRobe);

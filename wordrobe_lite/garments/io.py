@@ -1,4 +1,4 @@
-"""Real garment meshes in: load, align to the canonical frame, import into a dataset (notebook 01).
+"""Real garment meshes in: load, align to the canonical frame, import into a dataset (notebook 00).
 
 `load_mesh_file` reads OBJ, PLY, GLB/GLTF, OFF and STL (trimesh) into one triangle mesh.  `align_to_canonical`
 brings it into the canonical frame of ``garments.frame`` (metres, Y up, floor at y = 0, body axis x = z = 0);
@@ -306,7 +306,7 @@ def import_garments(paths, out, frame: str = "auto", units: str = "auto", catego
     garment folder (mesh, coarse mesh, UDF ground truth, meta with the import ``report``) is written atomically
     and ``index.json`` last.  Entries have ``source: "import"`` and ``group``/``split`` (default
     "unseen"/"test"); ids are the file names, made unique.  Importing into an existing dataset requires the
-    same ``config``.  Returns the opened `wordrobe_lite.data.dataset.Dataset`.  Introduced in notebook 01.
+    same ``config``.  Returns the opened `wordrobe_lite.data.dataset.Dataset`.  Introduced in notebook 00.
     """
     from tqdm.auto import tqdm
 

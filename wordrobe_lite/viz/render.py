@@ -1,7 +1,7 @@
 """Headless rendering of garments: shaded previews, exact orthographic depth and labelled galleries.
 
-Built on pyrender with the EGL platform (no display needed).  Introduced in notebook 04 and used by every
-notebook that shows a garment.
+Built on pyrender with the EGL platform (no display needed).  Introduced in notebook 00 (the garment gallery)
+and used by every notebook that shows a garment.
 
 Three things about pyrender 0.1.45 are handled here, once, when the backend is first needed:
 
