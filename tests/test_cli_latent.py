@@ -10,11 +10,11 @@ from wordrobe_lite.cli import main
 
 @pytest.fixture(scope="module")
 def trained(fakes, tmp_path_factory):
-    """A fake dataset and a tiny model trained long enough (30 coarse epochs) to decode surfaces."""
+    """A fake dataset and a model of the tiny preset (unchanged: it decodes surfaces)."""
     root = tmp_path_factory.mktemp("cli_latent")
     data = fakes.make_fake_dataset(root / "data")
     rc = main(["train", "latent", "--data", str(data), "--out", str(root / "run"), "--preset", "tiny",
-               "--epochs", "30", "1", "--lr", "5e-3", "--no-progress"])
+               "--no-progress"])
     assert rc == 0
     return data, root / "run"
 
@@ -24,14 +24,14 @@ def test_train_latent_cli_run_folder_and_errors(trained, capsys):
     assert {p.name for p in run.iterdir()} == {"checkpoint.pt", "metrics.jsonl", "loss_curve.png"}
     before = (run / "checkpoint.pt").read_bytes()
     capsys.readouterr()
-    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny",
-                 "--epochs", "30", "1", "--lr", "5e-3"]) == 2
+    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny"]) == 2
     assert "--resume" in capsys.readouterr().err
     # resuming a finished run has nothing left to do and leaves it untouched
-    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny", "--epochs", "30", "1",
-                 "--lr", "5e-3", "--resume", "--no-progress"]) == 0
+    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny", "--resume",
+                 "--no-progress"]) == 0
     assert (run / "checkpoint.pt").read_bytes() == before
-    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny", "--resume"]) == 2
+    assert main(["train", "latent", "--data", str(data), "--out", str(run), "--preset", "tiny", "--resume",
+                 "--lr", "1e-3"]) == 2
     assert "lr: checkpoint 0.005 vs now 0.001" in capsys.readouterr().err
     assert main(["train", "latent", "--data", str(data), "--out", str(run) + "x", "--epochs", "1", "2", "3"]) == 2
     assert "--epochs takes one or two" in capsys.readouterr().err

@@ -121,6 +121,7 @@ class DataConfig(_Presets):
 LR_SCHEDULES = ("cosine", "constant")
 #: training stages (`wordrobe_lite.latent.train`)
 STAGES = ("coarse", "fine")
+DECODERS = ("cbn", "grid")
 
 
 @dataclass(frozen=True)
@@ -168,11 +169,22 @@ class LatentConfig(_Presets):
     # -- ablation switches (experiments/latent_ablation.py); the defaults are WordRobe's two-stage method
     stage1_target: str = "coarse"                # ground truth stage 1 fits: "coarse" (WordRobe) or "fine"
     single_stage: bool = False                   # Ours*: ONE stage trains encoder + both decoders on the fine GT
+    # -- decoder architecture: "cbn" (DrapeNet/WordRobe's conditional-BatchNorm MLP, latent.models.UDFDecoder) or
+    # "grid" (the latent decoded once per garment into a 3D feature grid + a tiny MLP per query,
+    # latent.models.GridUDFDecoder: ~50x cheaper per query, what a 2-core CPU can train; results/latent_diagnosis.md)
+    decoder: str = "cbn"
+    grid_res: tuple = (32, 64)                   # feature-grid resolution of the coarse and fine grid decoders
+    grid_channels: tuple = (16, 8)               # feature channels of the finest level of each grid decoder
+    grid_width: int = 64                         # width of the per-query MLP
+    grid_freqs: int = 4                          # positional-encoding frequencies of the per-query MLP
+    # hard negatives: queries drawn on the surfaces of the OTHER garments of the batch, labelled with this garment's
+    # exact UDF computed on the fly; they carve the "ghost" parts (sleeves, legs) a code-blind decoder leaves
+    hard_negatives: int = 0                      # such queries per garment per step (on top of queries_per_garment)
 
     EXTRA_PRESETS = ("ablation",)
     # fields added later, with the value that reproduces what older checkpoints trained
     LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
-                       "latent_estimator": "batch"}
+                       "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0}
 
     def __post_init__(self):
         _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
@@ -192,6 +204,16 @@ class LatentConfig(_Presets):
         if self.latent_estimator == "unbiased" and self.lambda_latent > 0 and self.batch_size < 4:
             raise ValueError(f"LatentConfig.latent_estimator='unbiased' needs batch_size >= 4 (got {self.batch_size}); "
                              "raise batch_size or set latent_estimator='batch'")
+        if self.decoder not in DECODERS:
+            raise ValueError(f"LatentConfig.decoder must be one of {', '.join(DECODERS)}, got {self.decoder!r}")
+        _at_least(self, 0, "hard_negatives")
+        if self.decoder == "grid":
+            if len(self.grid_res) != 2 or len(self.grid_channels) != 2:
+                raise ValueError("LatentConfig.grid_res and grid_channels need two values (coarse, fine decoder), "
+                                 f"got {self.grid_res} and {self.grid_channels}")
+            for r in self.grid_res:
+                if int(r) < 16 or int(r) & (int(r) - 1):
+                    raise ValueError(f"LatentConfig.grid_res must be powers of two >= 16, got {self.grid_res}")
         if self.k > self.n_points:
             raise ValueError(f"LatentConfig.k = {self.k} exceeds n_points = {self.n_points}")
         if self.stage1_target not in STAGES:
@@ -202,21 +224,26 @@ class LatentConfig(_Presets):
 
     @classmethod
     def tiny(cls) -> "LatentConfig":
-        return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder_width=64, decoder_blocks=2,
-                   n_freqs=6, batch_size=4, queries_per_garment=512, query_mix=(), lr=1e-3, epochs_coarse=2,
-                   epochs_fine=1, bn_calibration_every=1, latent_norm=False)
+        # CI and fast mode: a small grid decoder that decodes recognisable surfaces of a few garments in about a
+        # minute on one core (tests and notebook 01 use it unchanged)
+        return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder="grid", grid_res=(32, 32),
+                   grid_channels=(8, 8), grid_width=32, batch_size=4, queries_per_garment=512, hard_negatives=128,
+                   query_mix=(), lr=5e-3, lr_schedule="constant", epochs_coarse=80, epochs_fine=4,
+                   bn_calibration_every=1, latent_norm=False)
 
     @classmethod
     def default(cls) -> "LatentConfig":
-        # about 1170 + 195 steps on the shipped model's dataset (32 garments per category: 312 training garments,
-        # 39 steps per epoch): ~50 min on two cores of a 2 GHz Xeon without bf16 hardware, fp32 (bench/train.py);
-        # WordRobe's 20 + 10 epochs assume ~2000 garments per epoch
-        return cls()
+        # The shipped model's recipe (experiments/train_default_model.sh; why in results/latent_diagnosis.md): the
+        # grid decoder, hard negatives, L_latent unbiased at a weight that no longer drowns L_dist.  60 + 20 epochs
+        # on 312 training garments (39 steps per epoch) are ~3100 steps, ~50 min on two cores of a 2 GHz Xeon.
+        return cls(decoder="grid", encoder_widths=(32, 32, 64, 128), queries_per_garment=2048, hard_negatives=512,
+                   grid_res=(32, 64), grid_channels=(16, 8), latent_estimator="unbiased", lambda_latent=0.05,
+                   epochs_coarse=60, epochs_fine=20)
 
     @classmethod
     def paper(cls) -> "LatentConfig":
         # DrapeNet's sizes and WordRobe's 20 + 10 epochs; batch, queries and lr are our choices for one GPU
-        return cls(n_points=20_000, k=20, decoder_width=512, decoder_blocks=5, batch_size=16,
+        return cls(decoder="cbn", n_points=20_000, k=20, decoder_width=512, decoder_blocks=5, batch_size=16,
                    queries_per_garment=20_000, lr=1e-4, epochs_coarse=20, epochs_fine=10, bn_calibration_every=1,
                    latent_norm=False)
 

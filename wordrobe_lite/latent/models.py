@@ -235,6 +235,45 @@ class UDFDecoder(nn.Module):
             nn.init.zeros_(self.fc_out.weight)
             nn.init.zeros_(self.fc_out.bias)
 
+    def folded(self, z: torch.Tensor):
+        """``queries (1, Q, 3) -> logits (1, Q)`` for one latent ``z (1, L)`` in eval mode, as a plain GEMM chain.
+
+        With z fixed and running statistics, every (conditional) BatchNorm is a per-channel affine map
+        ``a * h + c``.  The one inside each residual block (after ``fc1``) is folded into ``fc1``'s weights; the
+        one before ``fc1`` acts on the residual stream, which the skip connection needs unscaled, so it stays
+        one fused ``addcmul``; the output one is folded into ``fc_out``.  Agrees with `forward` to float
+        rounding (tests); several times faster on a CPU (``bench/decode.py``).
+        """
+        if self.training:
+            raise RuntimeError("folded decoding needs eval mode (running BatchNorm statistics): call model.eval()")
+
+        def affine(norm):
+            bn = norm.bn
+            a = norm.gamma(z)[0] * torch.rsqrt(bn.running_var + bn.eps)
+            return a, norm.beta(z)[0] - a * bn.running_mean
+
+        w_in, b_in = self.fc_in.weight.t().contiguous(), self.fc_in.bias
+        blocks = []
+        for blk in self.blocks:
+            a1, c1 = affine(blk.norm1)
+            a2, c2 = affine(blk.norm2)
+            w1 = (blk.fc1.weight * a2[:, None]).t().contiguous()        # norm2 folded into fc1
+            b1 = blk.fc1.bias * a2 + c2
+            blocks.append((a1, c1, w1, b1, blk.fc2.weight.t().contiguous(), blk.fc2.bias))
+        ao, co = affine(self.norm_out)
+        w_out = self.fc_out.weight[0]
+
+        def fn(queries: torch.Tensor) -> torch.Tensor:
+            x = self.encoding(queries[0])
+            h = torch.addmm(b_in, x, w_in)
+            for a1, c1, w1, b1, w2, b2 in blocks:
+                r = torch.relu(torch.addmm(b1, torch.relu(torch.addcmul(c1, h, a1)), w1))
+                h = torch.addmm(h + b2, r, w2)
+            out = torch.relu(torch.addcmul(co, h, ao)) @ w_out + self.fc_out.bias
+            return out.unsqueeze(0)
+
+        return fn
+
     def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         if queries.ndim != 3 or queries.shape[-1] != 3 or z.ndim != 2 or z.shape[0] != queries.shape[0]:
             raise ValueError(f"expected queries (B, Q, 3) and latents (B, L), got {tuple(queries.shape)} "
@@ -259,18 +298,35 @@ class GarmentUDF(nn.Module):
 
     def __init__(self, latent_dim: int = 32, k: int = 20, encoder_widths: tuple = (64, 64, 128, 256),
                  decoder_width: int = 512, decoder_blocks: int = 5, n_freqs: int = 10, udf_clip: float = 0.1,
-                 latent_norm: bool = False):
+                 latent_norm: bool = False, decoder: str = "cbn", grid: dict | None = None):
         super().__init__()
         self.latent_dim, self.udf_clip = int(latent_dim), float(udf_clip)
         self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths, latent_norm)
-        self.coarse = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs)
-        self.fine = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs, zero_output=True)
+        self.decoder_kind = decoder
+        if decoder == "cbn":
+            self.coarse = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs)
+            self.fine = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs, zero_output=True)
+        elif decoder == "grid":
+            g = dict(grid or {})
+            res = tuple(g.pop("res", (32, 32)))
+            ch = g.pop("channels", (16, 16))
+            ch = (ch, ch) if isinstance(ch, int) else tuple(ch)
+            self.coarse = GridUDFDecoder(latent_dim, res[0], ch[0], **g)
+            self.fine = GridUDFDecoder(latent_dim, res[1], ch[1], zero_output=True, **g)
+        else:
+            raise ValueError(f"decoder must be 'cbn' or 'grid', got {decoder!r}")
 
     @classmethod
     def from_config(cls, config) -> "GarmentUDF":
         """Build from a `wordrobe_lite.config.LatentConfig`."""
+        decoder = getattr(config, "decoder", "cbn")
+        grid = None
+        if decoder == "grid":
+            grid = {"res": tuple(config.grid_res), "channels": config.grid_channels, "width": config.grid_width,
+                    "n_freqs": config.grid_freqs}
         return cls(config.latent_dim, config.k, tuple(config.encoder_widths), config.decoder_width,
-                   config.decoder_blocks, config.n_freqs, config.udf_clip, bool(getattr(config, "latent_norm", False)))
+                   config.decoder_blocks, config.n_freqs, config.udf_clip, bool(getattr(config, "latent_norm", False)),
+                   decoder, grid)
 
     def encode(self, points: torch.Tensor) -> torch.Tensor:
         """Point clouds ``(B, N, 3)`` in network units -> latents ``(B, latent_dim)``."""
@@ -284,6 +340,22 @@ class GarmentUDF(nn.Module):
         if level == "fine":
             out = out + self.fine(queries, z)
         return out
+
+    def logit_function(self, z: torch.Tensor, level: str = "fine"):
+        """``queries (1, Q, 3) -> logits (1, Q)`` for ONE fixed latent ``z (1, L)``, for decoding in eval mode.
+
+        Grid decoders decode their feature grids once here (not once per chunk of queries).
+        """
+        if level not in ("coarse", "fine"):
+            raise ValueError(f"level must be 'coarse' or 'fine', got {level!r}")
+        if self.decoder_kind != "grid":
+            if self.training:
+                return lambda q: self.logits(z, q, level)
+            fns = [self.coarse.folded(z)] + ([self.fine.folded(z)] if level == "fine" else [])
+            return lambda q: sum(f(q) for f in fns)
+        decs = [self.coarse] + ([self.fine] if level == "fine" else [])
+        grids = [d.feature_grid(z) for d in decs]
+        return lambda q: sum(d.query(g, q) for d, g in zip(decs, grids))
 
     def udf(self, z: torch.Tensor, queries: torch.Tensor, level: str = "fine") -> torch.Tensor:
         """Predicted UDF ``(B, Q)`` in network units, in ``[0, udf_clip]``."""
@@ -306,3 +378,91 @@ def udf_and_grad(model: GarmentUDF, z: torch.Tensor, queries: torch.Tensor, leve
         udf = logits_to_udf(logits.float(), model.udf_clip)
         (grad,) = torch.autograd.grad(udf.sum(), q, create_graph=create_graph)
     return logits, udf, grad
+
+
+# ------------------------------------------------------------------------------------------- grid decoder
+_CORNERS = torch.tensor([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
+
+
+def trilinear(grid: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+    """Features ``(B, Q, C)`` of ``grid (B, C, R, R, R)`` (axes x, y, z; nodes on [-1, 1], ends included) at
+    ``queries (B, Q, 3)``, trilinearly interpolated and clamped to the cube.
+
+    Written with one gather instead of ``F.grid_sample`` because training needs the *second* derivative (the
+    gradient loss differentiates d udf / d query once more), which ``grid_sample`` does not implement in 3D.
+    """
+    b, c, r = grid.shape[0], grid.shape[1], grid.shape[2]
+    u = ((queries.float() + 1.0) * 0.5 * (r - 1)).clamp(0.0, r - 1 - 1e-4)
+    i0 = u.detach().floor()
+    t = u - i0                                            # (B, Q, 3), differentiable in the query
+    corners = _CORNERS.to(grid.device)                    # (8, 3)
+    node = i0.long().unsqueeze(2) + corners               # (B, Q, 8, 3)
+    base = (torch.arange(b, device=grid.device) * (r ** 3)).view(b, 1, 1)
+    idx = (node[..., 0] * r + node[..., 1]) * r + node[..., 2] + base
+    flat = grid.permute(0, 2, 3, 4, 1).reshape(b * r ** 3, c)
+    f = torch.index_select(flat, 0, idx.reshape(-1)).view(b, -1, 8, c)
+    tc = t.unsqueeze(2)                                   # (B, Q, 1, 3)
+    w = torch.where(corners.bool(), tc, 1.0 - tc).prod(-1)  # (B, Q, 8)
+    return (w.unsqueeze(-1) * f).sum(2)
+
+
+class GridUDFDecoder(nn.Module):
+    """A CPU-efficient UDF decoder: the latent is decoded ONCE per garment into a small 3D feature grid; each
+    query then costs a trilinear lookup and a tiny MLP (same ``(queries, z) -> logit`` contract as `UDFDecoder`).
+
+    After the feature-grid decoders of Convolutional Occupancy Networks (Peng et al., ECCV 2020) and IF-Net /
+    NDF (Chibane et al., 2020), but driven by the global garment code alone.  ``z -> Linear -> 4^3 grid``, then
+    transposed convolutions (kernel 4, stride 2) up to 16^3, then "voxel shuffle" upsamplings (kernel 2, stride
+    2: one GEMM each, cheap on a CPU) up to ``grid_res``.  Per query it costs ~100x fewer FLOPs than the CBN
+    MLP, which is what makes a useful training budget fit on a 2-core CPU (issue 10, notebook 01).
+    """
+
+    def __init__(self, latent_dim: int = 32, grid_res: int = 32, channels: int = 16, width: int = 64,
+                 n_freqs: int = 4, zero_output: bool = False):
+        super().__init__()
+        if grid_res < 16 or grid_res & (grid_res - 1):
+            raise ValueError(f"grid_res must be a power of two >= 16, got {grid_res}")
+        self.grid_res, self.channels = int(grid_res), int(channels)
+        n_shuffle = int(math.log2(grid_res // 16))
+        conv_w = [128, 64, 32]                                        # 4^3, 8^3, 16^3
+        shuf_w = [max(channels, 32 // 2 ** (i + 1)) for i in range(n_shuffle)]
+        if n_shuffle:
+            shuf_w[-1] = channels
+        else:
+            conv_w[-1] = channels
+        self.conv_widths, self.shuffle_widths = conv_w, shuf_w
+        self.fc = nn.Linear(latent_dim, conv_w[0] * 64)
+        self.ups = nn.ModuleList(nn.ConvTranspose3d(a, b, 4, stride=2, padding=1)
+                                 for a, b in zip(conv_w[:-1], conv_w[1:]))
+        self.shuffles = nn.ModuleList(nn.Linear(a, 8 * b) for a, b in zip([conv_w[-1]] + shuf_w[:-1], shuf_w))
+        self.encoding = PositionalEncoding(n_freqs)
+        self.mlp = nn.Sequential(nn.Linear(channels + self.encoding.out_dim, width), nn.ReLU(),
+                                 nn.Linear(width, width), nn.ReLU())
+        self.fc_out = nn.Linear(width, 1)
+        if zero_output:
+            nn.init.zeros_(self.fc_out.weight)
+            nn.init.zeros_(self.fc_out.bias)
+
+    def feature_grid(self, z: torch.Tensor) -> torch.Tensor:
+        """``(B, C, R, R, R)`` feature grids of latents ``z (B, L)`` (decode once, query many times)."""
+        b = z.shape[0]
+        h = self.fc(z).view(b, self.conv_widths[0], 4, 4, 4)
+        for up in self.ups:
+            h = up(F.leaky_relu(h, 0.2))
+        for lin in self.shuffles:  # (B, C, R, R, R) -> (B, C', 2R, 2R, 2R), each voxel a 2x2x2 block
+            r, c2 = h.shape[2], lin.out_features // 8
+            h = lin(F.leaky_relu(h, 0.2).permute(0, 2, 3, 4, 1))            # (B, R, R, R, 8 C')
+            h = h.view(b, r, r, r, 2, 2, 2, c2).permute(0, 7, 1, 4, 2, 5, 3, 6).reshape(b, c2, 2 * r, 2 * r, 2 * r)
+        return h
+
+    def query(self, grid: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, Q)`` at ``queries (B, Q, 3)`` from precomputed feature grids."""
+        feats = trilinear(grid, queries)
+        h = self.mlp(torch.cat([feats, self.encoding(queries.float())], dim=-1))
+        return self.fc_out(h).squeeze(-1)
+
+    def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        if queries.ndim != 3 or queries.shape[-1] != 3 or z.ndim != 2 or z.shape[0] != queries.shape[0]:
+            raise ValueError(f"expected queries (B, Q, 3) and latents (B, L), got {tuple(queries.shape)} "
+                             f"and {tuple(z.shape)}")
+        return self.query(self.feature_grid(z), queries)

@@ -117,11 +117,13 @@ class LatentSpace:
         lvl = level or self.level
         model = self.model
 
+        with torch.no_grad():
+            fn = model.logit_function(zt, lvl)
+
         def udf(q):
             q = torch.as_tensor(q, dtype=torch.float32, device=zt.device).reshape(1, -1, 3)
             with torch.autocast(zt.device.type, dtype=torch.bfloat16, enabled=bool(self.bf16)):
-                parts = [model.logits(zt, q[:, s : s + DECODE_CHUNK], lvl)[0].float()
-                         for s in range(0, q.shape[1], DECODE_CHUNK)]
+                parts = [fn(q[:, s : s + DECODE_CHUNK])[0].float() for s in range(0, q.shape[1], DECODE_CHUNK)]
             logits = torch.cat(parts) if parts else q.new_zeros(0)
             return logits_to_udf(logits, model.udf_clip)
 
@@ -135,7 +137,7 @@ class LatentSpace:
         if int(resolution) < 8:
             raise ValueError(f"resolution must be at least 8, got {resolution}")
         mesh = extract_mesh(self.udf_function(z, level), bounds=((-1, -1, -1), (1, 1, 1)),
-                            resolution=int(resolution), progress=progress)
+                            resolution=int(resolution), progress=progress, udf_clip=self.model.udf_clip)
         return from_network_mesh(mesh)
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None):

@@ -36,6 +36,7 @@ import os
 import random
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -108,6 +109,16 @@ class TrainSet:
                                  f"for n_points = {config.n_points}; use a smaller preset or rebuild the dataset "
                                  "with more points (DataConfig.n_points)")
             self.arrays.append({k: np.ascontiguousarray(a[k], dtype=np.float32) for k in keys})
+        #: network-unit (vertices, faces) of each garment's target meshes, for the hard negatives' exact UDF
+        self.meshes = {t: [] for t in targets} if config.hard_negatives else {}
+        if config.hard_negatives:
+            from ..garments.frame import to_network
+
+            for e in self.entries:
+                for t in targets:
+                    m = self.dataset.mesh(e, coarse=(t == "coarse"))
+                    self.meshes[t].append((np.ascontiguousarray(to_network(m.vertices)),
+                                           np.ascontiguousarray(m.faces, dtype=np.int64)))
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -144,8 +155,35 @@ class TrainSet:
             qs.append(q[sel])
             us.append(a[f"{target}_udf"][sel])
             gs.append(a[f"{target}_grad"][sel])
+        if cfg.hard_negatives and len(indices) > 1:
+            self._add_hard_negatives(indices, target, seed, epoch, salt, qs, us, gs)
         return {k: torch.from_numpy(np.stack(v)) for k, v in
                 (("points", pts), ("queries", qs), ("udf", us), ("grad", gs))}
+
+
+    def _add_hard_negatives(self, indices, target, seed, epoch, salt, qs, us, gs) -> None:
+        """Append ``hard_negatives`` queries per garment: points on the *other* garments' surfaces (plus a
+        little noise), labelled with this garment's exact UDF (clipped) and gradient."""
+        from ..data.udf import UDF_CLIP, unsigned_distance
+
+        n = int(self.config.hard_negatives)
+        ids = [int(i) for i in indices]
+        surf = self.group_sizes[0]
+        for j, i in enumerate(ids):
+            rng = np.random.default_rng([int(seed), 7, int(epoch), i, int(salt)])
+            others = [o for o in ids if o != i]
+            pick = rng.choice(len(others), n)
+            pts = np.empty((n, 3), dtype=np.float64)
+            for o in np.unique(pick):
+                m = pick == o
+                src = self.arrays[others[o]][f"{target}_queries"][:surf]
+                pts[m] = src[rng.integers(0, len(src), int(m.sum()))]
+            pts += rng.normal(0.0, 0.01, pts.shape)
+            v, f = self.meshes[target][i]
+            d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
+            qs[j] = np.concatenate([qs[j], pts.astype(np.float32)])
+            us[j] = np.concatenate([us[j], np.minimum(d, UDF_CLIP).astype(np.float32)])
+            gs[j] = np.concatenate([gs[j], g.astype(np.float32)])
 
 
 # ----------------------------------------------------------------------------------------------- helpers

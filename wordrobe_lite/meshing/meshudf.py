@@ -71,7 +71,7 @@ BOUNDARY_SMOOTH_ITERATIONS = 5
 #: Default coarsest grid (cells along the longest side) for coarse-to-fine evaluation.
 START_RESOLUTION = 32
 
-__all__ = ["MeshingInfo", "extract_mesh", "grid_points", "REFINE_VOXELS", "FILTER_VOXELS"]
+__all__ = ["MeshingInfo", "extract_mesh", "grid_points", "clip_start_resolution", "REFINE_VOXELS", "FILTER_VOXELS"]
 
 
 @dataclass
@@ -290,6 +290,17 @@ def _grid_layout(bounds, resolution: int, start_resolution: int):
     return lo, h, tuple(int(c) for c in cells), levels
 
 
+def clip_start_resolution(bounds, resolution: int, udf_clip: float, minimum: int = START_RESOLUTION) -> int:
+    """The coarsest start level (``resolution / 2^k``, at least ``minimum``) whose refine threshold
+    ``REFINE_VOXELS * h`` is below ``udf_clip``: there the first level already skips empty space."""
+    lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in bounds)
+    side = float((hi - lo).max())
+    start = int(resolution)
+    while start % 2 == 0 and start // 2 >= minimum and REFINE_VOXELS * side / (start // 2) < float(udf_clip):
+        start //= 2
+    return start
+
+
 def grid_points(origin, voxel_size: float, shape) -> np.ndarray:
     """Coordinates (X*Y*Z, 3) of a grid of ``shape`` vertices, C order (for notebooks/tests)."""
     axes = [origin[a] + voxel_size * np.arange(shape[a]) for a in range(3)]
@@ -479,7 +490,7 @@ def _gather(indptr, items):
     return np.repeat(starts, counts) + offs, owner
 
 
-def _bfs_signs(n: int, indptr, nbr, vote, order_key: np.ndarray):
+def _bfs_signs(n: int, indptr, nbr, vote, order_key: np.ndarray, avoid_seed: np.ndarray | None = None):
     """Breadth-first pseudo-sign propagation over the candidate-cube edge graph.
 
     Each wave assigns the unsigned vertices adjacent to signed ones from the weighted votes
@@ -489,12 +500,17 @@ def _bfs_signs(n: int, indptr, nbr, vote, order_key: np.ndarray):
     assignment the strict level applies again.  Confident relations (inside a smooth
     sheet) thus flood first and weak ones (around open boundaries, where a path can
     reach the other side of the sheet without crossing it) decide last.  A new seed
-    starts each connected component.
+    starts each connected component: the strongest-voting vertex, never one of ``avoid_seed``
+    (vertices on the surface, whose gradient carries no side) while others are left.  At the
+    last level, vertices that received any vote go first; a vertex whose votes are all zero
+    (no information, e.g. on a surface lying exactly on grid nodes) is signed only when no
+    informed vertex is left, so it cannot flood both sides of a sheet with one sign.
     """
     sign = np.zeros(n, np.int8)
     postponed_total = 0
     strength = np.bincount(np.repeat(np.arange(n), np.diff(indptr)), weights=np.abs(vote), minlength=n)
-    seeds = np.lexsort((order_key, -strength))
+    avoid = np.zeros(n, bool) if avoid_seed is None else np.asarray(avoid_seed, bool)
+    seeds = np.lexsort((order_key, -strength, avoid))
     seed_ptr = 0
     while True:
         while seed_ptr < n and sign[seeds[seed_ptr]] != 0:
@@ -516,7 +532,8 @@ def _bfs_signs(n: int, indptr, nbr, vote, order_key: np.ndarray):
             votes = np.bincount(owner, weights=sign[nbr[pos]] * vote[pos], minlength=len(cand))
             sure = np.abs(votes) >= VOTE_LEVELS[level]
             if level == len(VOTE_LEVELS) - 1:
-                sure[:] = True
+                informed = votes != 0
+                sure = informed if informed.any() else np.ones_like(sure)
             if not sure.any():
                 level += 1
                 frontier, pending = frontier[:0], cand
@@ -642,6 +659,7 @@ def extract_mesh(
     keep_grids: bool = True,
     progress: bool | None = None,
     return_info: bool = False,
+    udf_clip: float | None = None,
 ):
     """Mesh the zero level set of an unsigned distance function (MeshUDF, Guillard et al. 2022).
 
@@ -669,6 +687,11 @@ def extract_mesh(
         keep_grids: store the udf / pseudo-sign / candidate grids in the info object.
         progress: show a tqdm progress bar over the stages (None: only from 192^3 up).
         return_info: also return a :class:`MeshingInfo`.
+        udf_clip: the distance at which ``udf_fn`` saturates (a network's clip, 0.1).  Given,
+            coarse-to-fine evaluation starts at the coarsest level whose refine threshold
+            (``REFINE_VOXELS`` voxels) lies below the clip, so that the very first level already
+            prunes empty space (a saturated UDF never drops below the clip, so a coarser start
+            would refine every cell and only cost evaluations).
 
     Returns:
         ``trimesh.Trimesh`` in the coordinates of ``bounds`` (empty, with a warning, when
@@ -680,6 +703,8 @@ def extract_mesh(
         raise ValueError(f"variant must be 'bfs' or 'per_cube', got {variant!r}")
     if filter_voxels <= 0:
         raise ValueError(f"filter_voxels must be > 0 (voxels), got {filter_voxels}")
+    if udf_clip is not None:
+        start_resolution = clip_start_resolution(bounds, resolution, udf_clip, start_resolution)
     lo, h, cells, levels = _grid_layout(bounds, resolution, int(start_resolution))
     f = _Function(udf_fn, grad_fn, batch_size, autograd, device)
     info = MeshingInfo(resolution=int(resolution), voxel_size=h, origin=lo, shape=tuple(c + 1 for c in cells),
@@ -740,7 +765,8 @@ def extract_mesh(
         lu, lv, eax = np.concatenate([lu, bu]), np.concatenate([lv, bv]), np.concatenate([eax, bax])
         rel, w = _edge_relations(udf_c[lu], udf_c[lv], grads[lu], grads[lv], eax.astype(np.int64), h, length)
         indptr, nbr, vote = _csr(len(vidx), lu, lv, rel * w)
-        sign, info.n_postponed = _bfs_signs(len(vidx), indptr, nbr, vote, udf_c)
+        sign, info.n_postponed = _bfs_signs(len(vidx), indptr, nbr, vote, udf_c,
+                                            avoid_seed=udf_c < ON_SURFACE_VOXELS * h)
         signs_grid = np.zeros(vshape, np.int8)
         signs_grid.reshape(-1)[vidx] = sign
         fld = np.where(signs_grid < 0, -mag, mag).astype(np.float32)
