@@ -1,13 +1,16 @@
 """Benchmark: coarse-to-fine (MeshUDF) against dense UDF evaluation, measured in one run.
 
-For an analytic open hemisphere (exact gradients) and for the same UDF routed through a
-small random torch MLP (so each evaluation costs what a decoder costs; gradients by
-autograd), at 128^3 and 256^3: function evaluations, wall time, the ratios, and the largest
-distance between the two meshes in voxels (vertices of one to the surface of the other,
-both ways).  Run by hand:
+For an analytic open hemisphere (exact UDF and gradients, numpy) and for the real shipped decoder (the mean
+garment of `LatentSpace.pretrained`: ``udf_function(latent_mean)`` at the model's level, autograd gradients,
+called the way `LatentSpace.decode` calls `extract_mesh`), at 128^3 and 256^3: function evaluations, wall
+time, the ratios, and the largest distance between the two meshes in voxels (vertices of one to the surface of
+the other, both ways).  Run by hand:
 
-    python bench/meshing.py            # 128 and 256
-    python bench/meshing.py --quick    # 128 only
+    python bench/meshing.py                      # 128 and 256 (the decoder's dense 256^3 takes many minutes)
+    python bench/meshing.py --quick              # 128 only
+    python bench/meshing.py --resolutions 64 --model runs/latent    # another trained model
+
+Every ratio is between numbers of this run; nothing is asserted on timings.
 """
 from __future__ import annotations
 
@@ -35,35 +38,19 @@ def hemisphere(radius: float = 0.6):
     return (lambda p: both(p)[0]), (lambda p: both(p)[1])
 
 
-def mlp_hemisphere(radius: float = 0.6, width: int = 128, depth: int = 3, seed: int = 0):
-    """Torch module: the hemisphere UDF plus a 1e-6-scaled random MLP (NeRF encoding, ReLU).
+def shipped_decoder(model: str = "pretrained"):
+    """``(udf_fn, udf_clip, description)`` of the mean garment of the shipped (or a given) latent space."""
+    from wordrobe_lite.latent import LatentSpace
 
-    The MLP term keeps the surface where it is but makes every evaluation (and autograd
-    gradient) pay for a decoder-sized network.
-    """
-    import torch
-
-    torch.manual_seed(seed)
-
-    class Net(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            layers, d_in = [], 3 + 3 * 2 * 10
-            for _ in range(depth):
-                layers += [torch.nn.Linear(d_in, width), torch.nn.ReLU()]
-                d_in = width
-            self.mlp = torch.nn.Sequential(*layers, torch.nn.Linear(width, 1))
-            self.register_buffer("freqs", 2.0 ** torch.arange(10) * torch.pi)
-
-        def forward(self, x):
-            xf = x[:, :, None] * self.freqs
-            enc = torch.cat([x, torch.sin(xf).flatten(1), torch.cos(xf).flatten(1)], 1)
-            n = x.norm(dim=1)
-            rho = torch.sqrt(x[:, 0] ** 2 + x[:, 1] ** 2 + 1e-20)
-            udf = torch.where(x[:, 2] <= 0, (n - radius).abs(), torch.sqrt((rho - radius) ** 2 + x[:, 2] ** 2))
-            return udf + 1e-6 * torch.tanh(self.mlp(enc)[:, 0])
-
-    return Net().eval()
+    space = LatentSpace.pretrained() if model == "pretrained" else LatentSpace.load(model)
+    cfg = space.config
+    if cfg.decoder == "grid":
+        arch = f"grid decoder {cfg.grid_res[0]}^3/{cfg.grid_res[1]}^3, MLP width {cfg.grid_width}"
+    else:
+        arch = f"CBN decoder {cfg.decoder_blocks} x {cfg.decoder_width}"
+    name = "shipped" if model == "pretrained" else str(model)
+    return (space.udf_function(space.latent_mean), space.model.udf_clip,
+            f"{name} model ({arch}), latent_mean, level {space.level}")
 
 
 def mesh_distance_voxels(a, b, h: float) -> float:
@@ -79,22 +66,23 @@ def mesh_distance_voxels(a, b, h: float) -> float:
     return max(one_way(a, b), one_way(b, a)) / h
 
 
-def run(name, udf, grad, resolution):
+def run(name, udf, grad, resolution, udf_clip=None):
     from wordrobe_lite.meshing import extract_mesh
 
     rows = {}
     for mode in ("coarse_to_fine", "dense"):
         t = time.perf_counter()
         mesh, info = extract_mesh(udf, resolution=resolution, grad_fn=grad, coarse_to_fine=(mode != "dense"),
-                                  keep_grids=False, progress=False, return_info=True)
+                                  keep_grids=False, progress=False, return_info=True, udf_clip=udf_clip)
         rows[mode] = (mesh, info, time.perf_counter() - t)
     (mc, ic, tc), (md, idn, td) = rows["coarse_to_fine"], rows["dense"]
     dist = mesh_distance_voxels(mc, md, ic.voxel_size)
-    print(f"{name:>10} {resolution:>4}^3 | c2f: {ic.evaluations:>10,d} evals ({100 * ic.evaluated_fraction:5.2f}% of grid) "
+    print(f"{name:>8} {resolution:>4}^3 | c2f from {ic.levels[0]}^3: {ic.evaluations:>10,d} evals "
+          f"({100 * ic.evaluated_fraction:5.2f}% of grid) "
           f"{tc:7.2f} s | dense: {idn.evaluations:>11,d} evals {td:7.2f} s | "
           f"evals x{idn.evaluations / ic.evaluations:5.1f}  time x{td / tc:5.2f} | "
           f"faces {len(mc.faces)} / {len(md.faces)}  max dist {dist:.3f} voxel")
-    print(f"{'':>17} all UDF values c2f {ic.total_values:,d} / dense {idn.total_values:,d} "
+    print(f"{'':>15} all UDF values c2f {ic.total_values:,d} / dense {idn.total_values:,d} "
           f"(x{idn.total_values / ic.total_values:.1f}); gradients at {ic.grad_points:,d} points in both")
     return dist
 
@@ -102,23 +90,27 @@ def run(name, udf, grad, resolution):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="128^3 only")
-    parser.add_argument("--width", type=int, default=128, help="hidden width of the random MLP")
+    parser.add_argument("--resolutions", type=int, nargs="+", default=None, help="grid resolutions (default 128 256)")
+    parser.add_argument("--model", default="pretrained", help="latent space: 'pretrained' or a run folder")
+    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args(argv)
     import torch
 
-    torch.set_num_threads(1)
-    resolutions = (128,) if args.quick else (128, 256)
+    from wordrobe_lite.meshing import REFINE_VOXELS, extract_mesh
+
+    torch.set_num_threads(args.threads)
+    resolutions = args.resolutions or ((128,) if args.quick else (128, 256))
     udf, grad = hemisphere()
-    net = mlp_hemisphere(width=args.width)
-    from wordrobe_lite.meshing import extract_mesh
+    net, clip, desc = shipped_decoder(args.model)
 
     extract_mesh(udf, resolution=32, grad_fn=grad, progress=False)  # warm-up: imports, first calls
-    extract_mesh(net, resolution=32, progress=False)
-    print("coarse-to-fine (start 32^3, refine cells with UDF < 2.55 voxels) vs dense; single thread")
+    extract_mesh(net, resolution=32, progress=False, udf_clip=clip)
+    print(f"coarse-to-fine (refine cells with UDF < {REFINE_VOXELS:.2f} voxels) vs dense; {args.threads} thread(s)")
+    print(f"decoder: {desc}; autograd gradients; udf_clip {clip} (start level as in LatentSpace.decode)")
     worst = 0.0
     for res in resolutions:
         worst = max(worst, run("analytic", udf, grad, res))
-        worst = max(worst, run(f"mlp-{args.width}", net, None, res))
+        worst = max(worst, run("decoder", net, None, res, udf_clip=clip))
     print(f"largest c2f/dense mesh distance: {worst:.3f} voxel ({'OK' if worst < 0.5 else 'ABOVE'} half a voxel)")
     return 0
 

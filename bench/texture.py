@@ -5,10 +5,11 @@
 Textures one ~20k-face garment with ``composite`` (WordRobe §3.3), ``composite4`` (2x2 views) and
 ``multiview`` (Text2Tex-style: 36 candidate views, next-best-view selection, K = 8 generated views, optional
 refinement with --refine R) and prints wall time, generator calls, texel coverage before inpainting, seam
-discontinuity and cross-view consistency side by side, plus the measured wall-time ratio of the baseline to
-the composite with the same backend, and the ratio it becomes when one generator call costs T seconds (the
-paper reports about 13x against Text2Tex with Stable Diffusion + ControlNet on a GPU, where the generator
-dominates; with the fast procedural backend the measured ratio is smaller because projection costs count).
+discontinuity and cross-view consistency side by side, plus the ratios of the baseline to the composite
+measured in this run with the same backend: wall time, generator time, time outside the generator, generator
+calls and generated pixels (the paper's about 13x against Text2Tex with Stable Diffusion + ControlNet on a GPU,
+where the generator dominates, is quoted as the paper's figure only; with the fast procedural backend the wall
+time ratio is smaller because projection costs count).  Every ratio printed is measured in this run.
 Target: the procedural backend textures a 20k-face garment at 1024^2 in < 3 s end to end (composite).
 """
 from __future__ import annotations
@@ -136,27 +137,22 @@ def main(argv=None) -> int:
     print(f"seams: composite {sc['seam']:.2f} over {sc['n_seam_edges']} source-boundary edges vs multiview "
           f"{sm['seam']:.2f} over {sm['n_seam_edges']} (texture's own variation: {sc['interior']:.2f} / "
           f"{sm['interior']:.2f})")
-    print(f"measured wall-time ratio multiview / composite (same backend): {m / c:.1f}x "
-          f"(paper: ~13x vs Text2Tex on a GPU)")
-    gen_ratio = rows["multiview"][1].timings["generate"] / max(rows["composite"][1].timings["generate"], 1e-9)
-    print(f"generator-time ratio multiview / composite: {gen_ratio:.1f}x")
-    # what the ratio becomes when one generator call costs T seconds (arithmetic on the measured non-generator
-    # time; a diffusion model's call is seconds on a GPU, minutes on a CPU).  Two cost models: T per call, and
-    # T per 512x512 view's worth of pixels (a diffusion call grows with the image: the front|back composite
-    # has two views' pixels).  As T grows the ratio tends to the ratio of calls (or of pixels).
     rc, rm = rows["composite"][1], rows["multiview"][1]
-    rest_c, rest_m = c - rc.timings["generate"], m - rm.timings["generate"]
 
     def pixels(r):
         return sum(comp.depth.size for comp, _ in r.views) / 512**2
 
-    for label, cost_c, cost_m in (("per call", len(rc.views), len(rm.views)),
-                                  ("per 512^2 pixels", pixels(rc), pixels(rm))):
-        proj = ", ".join(f"T={t:g}s: {(rest_m + cost_m * t) / (rest_c + cost_c * t):.1f}x" for t in (1, 5, 20, 1000))
-        print(f"ratio multiview / composite if the generator cost T {label}: {proj}")
-    print("(the generator-bound limit is the ratio of calls, K + R = "
-          f"{len(rm.views)}, or of pixels, {pixels(rm) / pixels(rc):.1f}; a Text2Tex-length schedule such as "
-          "--views 20 --refine 6 (26 calls) tends to 26x per call and 13x per pixel)")
+    gen_c, gen_m = rc.timings["generate"], rm.timings["generate"]
+    print(f"measured in this run, multiview / composite (backend {args.backend}):")
+    print(f"  wall time {m / c:.1f}x ({m:.2f} s / {c:.2f} s)")
+    print(f"  generator time {gen_m / max(gen_c, 1e-9):.1f}x ({gen_m:.2f} s / {gen_c:.2f} s)")
+    print(f"  time outside the generator {(m - gen_m) / max(c - gen_c, 1e-9):.1f}x "
+          f"({m - gen_m:.2f} s / {c - gen_c:.2f} s)")
+    print(f"  generator calls {len(rm.views) / len(rc.views):.1f}x ({len(rm.views)} / {len(rc.views)}), "
+          f"generated pixels "
+          f"{pixels(rm) / pixels(rc):.1f}x ({pixels(rm):.1f} / {pixels(rc):.1f} views of 512^2)")
+    print("(paper's figure, not measured here: about 13x faster than Text2Tex with Stable Diffusion + ControlNet on "
+          "a GPU, where the generator dominates; this run's generator-bound limit is its ratio of calls or of pixels)")
     stages = ", ".join(f"{k} {v:.2f}" for k, v in rows["composite"][1].timings.items())
     print(f"composite stages (s): {stages}")
     shared = Path(os.environ.get("WORDROBE_SHARED", Path(__file__).resolve().parents[2] / "shared"))
@@ -171,7 +167,8 @@ def main(argv=None) -> int:
               f"{sb['seam']['interior']:.2f}; coverage {sb['coverage']:.1%} ({sb['coverage_well_seen']:.1%} well seen)")
     target = 3.0
     cpu_c = rows["composite"][2]
-    print(f"target composite < {target:.0f} s at 1024^2 for ~20k faces: "
+    at = f"this run: {args.resolution}^2, {len(mesh.faces)} faces"
+    print(f"target composite < {target:.0f} s at 1024^2 for ~20k faces ({at}): "
           f"{'MET' if c < target else 'NOT MET'} ({c:.2f} s wall, {cpu_c:.2f} s CPU; wall time grows on a busy machine)")
     return 0
 

@@ -224,8 +224,9 @@ class LatentConfig(_Presets):
 
     @classmethod
     def tiny(cls) -> "LatentConfig":
-        # CI and fast mode: a small grid decoder that decodes recognisable surfaces of a few garments in about a
-        # minute on one core (tests and notebook 01 use it unchanged)
+        # CI and fast mode: a small grid decoder trained ~1 minute on one core; it decodes garment-sized open
+        # surfaces (rough, with ghost parts: the lesson's starting point, not a usable model), and tests and
+        # notebook 01 use it unchanged
         return cls(n_points=256, k=8, encoder_widths=(32, 32, 64, 64), decoder="grid", grid_res=(32, 32),
                    grid_channels=(8, 8), grid_width=32, batch_size=4, queries_per_garment=512, hard_negatives=128,
                    query_mix=(), lr=5e-3, lr_schedule="constant", epochs_coarse=80, epochs_fine=4,
@@ -234,11 +235,11 @@ class LatentConfig(_Presets):
     @classmethod
     def default(cls) -> "LatentConfig":
         # The shipped model's recipe (experiments/train_default_model.sh; why in results/latent_diagnosis.md): the
-        # grid decoder, hard negatives, L_latent unbiased at a weight that no longer drowns L_dist.  60 + 20 epochs
-        # on 312 training garments (39 steps per epoch) are ~3100 steps, ~50 min on two cores of a 2 GHz Xeon.
+        # grid decoder, hard negatives, L_latent unbiased at a weight that no longer drowns L_dist.  60 + 8 epochs
+        # on 312 training garments (39 steps per epoch) are ~2650 steps, ~45 min on two cores of a 2 GHz Xeon.
         return cls(decoder="grid", encoder_widths=(32, 32, 64, 128), queries_per_garment=2048, hard_negatives=512,
                    grid_res=(32, 64), grid_channels=(16, 8), latent_estimator="unbiased", lambda_latent=0.05,
-                   epochs_coarse=60, epochs_fine=20)
+                   epochs_coarse=60, epochs_fine=8)
 
     @classmethod
     def paper(cls) -> "LatentConfig":

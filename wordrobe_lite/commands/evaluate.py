@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
     e.add_argument("--split", default="unseen", choices=("unseen", "seen", "all"),
                    help="unseen-category garments, held-out seen-category garments, or both")
     e.add_argument("--json", default=None, metavar="OUT.json", help="write the full result as JSON here")
-    e.add_argument("--resolution", type=int, default=96, help="meshing grid cells along the cube side")
+    e.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
     e.add_argument("--pairs", type=int, default=8, help="random garment pairs for delta area/volume")
     e.add_argument("--per-category", type=int, default=None, help="at most this many garments per category")
     e.add_argument("--samples", type=int, default=20_000, help="surface points per mesh for CD/P2S")

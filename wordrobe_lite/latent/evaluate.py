@@ -105,7 +105,7 @@ def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None 
     return p.cpu().numpy().astype(np.float64)
 
 
-def reconstruction_errors(space, mesh, resolution: int = 96, seed: int = 0, n_samples: int = 20_000,
+def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_samples: int = 20_000,
                           level: str | None = None, method: str = "mesh") -> tuple[dict, object, np.ndarray]:
     """Encode and decode one garment mesh (canonical metres): ``({"cd", "p2s", "faces"}, decoded, z)``.
 
@@ -162,7 +162,7 @@ def _mean(xs) -> float | None:
     return float(np.mean(xs)) if xs else None
 
 
-def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: int = 96, n_pairs: int = 8,
+def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: int = 128, n_pairs: int = 8,
                     seed: int = 0, per_category: int | None = None, n_samples: int = 20_000,
                     level: str | None = None, progress: bool = True, method: str = "mesh",
                     bf16: bool = False) -> dict:
