@@ -1,11 +1,13 @@
 """Fast decoding: folded CBN decoders and grid decoders give the same UDF as the plain modules (issue 10)."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
 from wordrobe_lite.config import LatentConfig
-from wordrobe_lite.latent.models import GarmentUDF, GridUDFDecoder, trilinear
+from wordrobe_lite.latent.models import GarmentUDF, GridUDFDecoder, UDFDecoder, trilinear
 
 torch.set_num_threads(1)
 
@@ -26,8 +28,9 @@ def _trained_like(model):
 
 @pytest.mark.parametrize("level", ["coarse", "fine"])
 def test_folded_cbn_matches_modules(level):
-    cfg = LatentConfig.tiny()
+    cfg = dataclasses.replace(LatentConfig.tiny(), decoder="cbn")
     model = _trained_like(GarmentUDF.from_config(cfg))
+    assert isinstance(model.coarse, UDFDecoder)
     z = torch.randn(1, cfg.latent_dim)
     q = torch.rand(1, 3000, 3) * 2 - 1
     with torch.no_grad():
@@ -38,7 +41,7 @@ def test_folded_cbn_matches_modules(level):
 
 
 def test_folded_needs_eval_mode():
-    model = GarmentUDF.from_config(LatentConfig.tiny()).train()
+    model = GarmentUDF.from_config(dataclasses.replace(LatentConfig.tiny(), decoder="cbn")).train()
     with pytest.raises(RuntimeError, match="eval"):
         model.coarse.folded(torch.zeros(1, 32))
 
@@ -60,10 +63,7 @@ def test_trilinear_matches_grid_sample_and_has_second_derivative():
 
 
 def test_grid_decoder_logit_function_matches_forward():
-    cfg = LatentConfig.tiny()
-    import dataclasses
-
-    cfg = dataclasses.replace(cfg, decoder="grid", grid_res=(16, 32))
+    cfg = dataclasses.replace(LatentConfig.tiny(), decoder="grid", grid_res=(16, 32))
     model = GarmentUDF.from_config(cfg)
     with torch.no_grad():
         for p in model.fine.fc_out.parameters():

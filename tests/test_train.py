@@ -173,8 +173,8 @@ def test_run_folder_errors(data_dir, tmp_path):
     train_latent(data_dir, tmp_path / "run", cfg, progress=False)
     with pytest.raises(ValueError, match="already holds a training run"):
         train_latent(data_dir, tmp_path / "run", cfg, progress=False)
-    with pytest.raises(ValueError, match="decoder_width: checkpoint 64 vs now 32"):
-        train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, decoder_width=32), resume=True,
+    with pytest.raises(ValueError, match="grid_width: checkpoint 32 vs now 16"):
+        train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, grid_width=16), resume=True,
                      progress=False)
     with pytest.raises(ValueError, match="seed"):
         train_latent(data_dir, tmp_path / "run", cfg, resume=True, seed=9, progress=False)
@@ -247,7 +247,7 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 def test_learning_rate_schedule_is_a_pure_function_of_the_step():
     from wordrobe_lite.latent.train import learning_rate
 
-    cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1)
+    cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1, lr_schedule="cosine")
     lrs = [learning_rate(cfg, s, 50) for s in range(50)]
     assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(1e-4)
     assert all(a >= b for a, b in zip(lrs, lrs[1:]))                  # decays monotonically
@@ -265,7 +265,7 @@ def test_learning_rate_schedule_is_a_pure_function_of_the_step():
 def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):
     from wordrobe_lite.latent.train import TrainSet
 
-    cfg = dataclasses.replace(TINY, queries_per_garment=100, query_mix=(0.1, 0.2, 0.2, 0.2, 0.3))
+    cfg = dataclasses.replace(TINY, queries_per_garment=100, query_mix=(0.1, 0.2, 0.2, 0.2, 0.3), hard_negatives=0)
     ts = TrainSet(data_dir, cfg)
     assert ts.group_sizes == [300, 300, 300, 200, 200]   # fakes.DATA_CFG, in storage order
     idx = ts._query_indices(np.random.default_rng(0), sum(ts.group_sizes))
@@ -277,3 +277,31 @@ def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):
     assert float((uniform >= 0.1 - 1e-6).float().mean()) > 0.5
     with pytest.raises(ValueError, match="query_mix"):
         TrainSet(data_dir, dataclasses.replace(cfg, query_mix=(0.5, 0.5)))
+
+
+def test_hard_negatives_lie_on_other_garments_with_this_garments_exact_udf(data_dir):
+    """Hard negatives: extra queries on the OTHER garments' surfaces, labelled with this garment's exact (clipped)
+    UDF and gradient, the same for the same seed (they carve ghost parts of other garments away)."""
+    from wordrobe_lite.data.dataset import open_dataset
+    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.mesh import to_network_mesh
+    from wordrobe_lite.latent.train import TrainSet
+
+    cfg = dataclasses.replace(TINY, queries_per_garment=100, hard_negatives=40)
+    ts = TrainSet(data_dir, cfg)
+    b = ts.batch([0, 1, 2], "coarse", seed=0, epoch=0)
+    assert b["queries"].shape == (3, 140, 3)
+    again = ts.batch([0, 1, 2], "coarse", seed=0, epoch=0)
+    assert all(torch.equal(b[k], again[k]) for k in b)
+    ds = open_dataset(data_dir)
+    for j, i in enumerate((0, 1, 2)):
+        mesh = to_network_mesh(ds.mesh(ts.entries[i], coarse=True))
+        q = b["queries"][j, 100:].double().numpy()
+        d, g = unsigned_distance(mesh, q)
+        np.testing.assert_allclose(b["udf"][j, 100:].numpy(), np.minimum(d, 0.1), atol=1e-5)
+        far = d > 1e-3
+        np.testing.assert_allclose(b["grad"][j, 100:].numpy()[far], g[far], atol=1e-4)
+        # on (or within noise of) another garment's surface, not this one's: mostly off this garment's surface
+        others = [to_network_mesh(ds.mesh(ts.entries[o], coarse=True)) for o in (0, 1, 2) if o != i]
+        d_other = np.minimum(*[unsigned_distance(m, q)[0] for m in others])
+        assert np.median(d_other) < 0.03
