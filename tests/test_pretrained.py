@@ -36,22 +36,16 @@ OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments
 
 
 @pytest.fixture(scope="module")
-def fresh(pretrained_space):
+def fresh(pretrained_space, fakes):
     """Ground truth, reconstruction and errors of each fresh garment, plus both baselines' errors (decoded once)."""
     from wordrobe_lite.garments import generate
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.geometry.metrics import chamfer_distance, point_to_surface
     from wordrobe_lite.latent.evaluate import reconstruction_errors
 
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "evaluate_real", Path(__file__).resolve().parents[1] / "experiments" / "evaluate_real.py")
-    cylinder = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cylinder)
     space = pretrained_space
-    baselines = {"cylinder": to_network_mesh(cylinder.cylinder()),
+    # the constant open cylinder of issue 10 (r 0.2 m, y 0.5-1.4 m) and the decoded mean training code
+    baselines = {"cylinder": to_network_mesh(fakes.cone_tube(0.2, 0.2, 1.4, 0.5, n_theta=48)),
                  "mean": to_network_mesh(space.decode(space.latent_mean, resolution=RESOLUTION))}
     out = {}
     for group, garments in (("unseen", FRESH_UNSEEN), ("seen", FRESH_SEEN)):
