@@ -217,6 +217,12 @@ class CBNResBlock(nn.Module):
         return h + self.fc2(F.relu(self.norm2(r, z)))
 
 
+def _check_decoder_inputs(queries: torch.Tensor, z: torch.Tensor) -> None:
+    if queries.ndim != 3 or queries.shape[-1] != 3 or z.ndim != 2 or z.shape[0] != queries.shape[0]:
+        raise ValueError(f"expected queries (B, Q, 3) and latents (B, L), got {tuple(queries.shape)} "
+                         f"and {tuple(z.shape)}")
+
+
 class UDFDecoder(nn.Module):
     """Queries ``(B, Q, 3)`` and latents ``(B, L)`` -> logits ``(B, Q)`` (positional encoding + CBN ResNet).
 
@@ -275,9 +281,7 @@ class UDFDecoder(nn.Module):
         return fn
 
     def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        if queries.ndim != 3 or queries.shape[-1] != 3 or z.ndim != 2 or z.shape[0] != queries.shape[0]:
-            raise ValueError(f"expected queries (B, Q, 3) and latents (B, L), got {tuple(queries.shape)} "
-                             f"and {tuple(z.shape)}")
+        _check_decoder_inputs(queries, z)
         h = self.fc_in(self.encoding(queries))
         for block in self.blocks:
             h = block(h, z)
@@ -430,7 +434,7 @@ class GridUDFDecoder(nn.Module):
             shuf_w[-1] = channels
         else:
             conv_w[-1] = channels
-        self.conv_widths, self.shuffle_widths = conv_w, shuf_w
+        self.conv_widths = conv_w
         self.fc = nn.Linear(latent_dim, conv_w[0] * 64)
         self.ups = nn.ModuleList(nn.ConvTranspose3d(a, b, 4, stride=2, padding=1)
                                  for a, b in zip(conv_w[:-1], conv_w[1:]))
@@ -462,7 +466,5 @@ class GridUDFDecoder(nn.Module):
         return self.fc_out(h).squeeze(-1)
 
     def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        if queries.ndim != 3 or queries.shape[-1] != 3 or z.ndim != 2 or z.shape[0] != queries.shape[0]:
-            raise ValueError(f"expected queries (B, Q, 3) and latents (B, L), got {tuple(queries.shape)} "
-                             f"and {tuple(z.shape)}")
+        _check_decoder_inputs(queries, z)
         return self.query(self.feature_grid(z), queries)
