@@ -7,25 +7,26 @@ held-out seen-category garments with `wordrobe_lite.latent.evaluate.evaluate_lat
 
 Variants (names as in the result files):
 
-* ``ours``: WordRobe's two-stage method: stage 1 = encoder + coarse decoder on the coarse ground truth with
-  L_dist + 0.3 L_grad + 0.2 L_latent; stage 2 = residual fine decoder on the fine ground truth, stage 1 frozen.
+* ``ours``: WordRobe's two-stage method with this package's default recipe (`LatentConfig.default`: grid decoder,
+  hard negatives, L_latent by the unbiased estimator at weight 0.05): stage 1 = encoder + coarse decoder on the
+  coarse ground truth with L_dist + 0.3 L_grad + 0.05 L_latent; stage 2 = residual fine decoder on the fine ground
+  truth, stage 1 frozen.
 * ``no_grad``: ``ours`` with lambda_grad = 0 in both stages (Ours w/o L_grad).
 * ``no_latent``: ``ours`` with lambda_latent = 0 (Ours w/o L_latent).
 * ``single_stage`` (the paper's Ours*): the same networks (encoder, coarse decoder + residual fine decoder) trained
   jointly in ONE stage directly on the fine ground truth (the loss on the fine output, with L_latent); no coarse
   ground truth, no freezing.  It gets all the epochs of the two stages of ``ours``.
-* ``ours_unbiased``: ``ours`` with L_latent estimated without small-batch bias (``latent_estimator =
-  "unbiased"``, an option; the package's default and the shipped model's is the paper's "batch" formula;
-  ``wordrobe_lite.latent.losses.latent_loss``), trained in fp32.
-* ``no_latent_norm``: ``ours`` without the BatchNorm on the encoder's pooled code (``LatentConfig.latent_norm``, our
-  addition to DrapeNet's encoder, which every other variant and the shipped model use).
 * ``drapenet_like``: a DrapeNet-style autoencoder: encoder + a single decoder trained on the fine ground truth
   with L_dist + 0.3 L_grad and no L_latent, for all the epochs of ``ours``; decoded with that decoder.
+* ``no_hard_negatives`` (our addition): ``ours`` without the hard-negative queries on the other garments' surfaces.
+* ``batch_latent`` (the paper's literal formula): ``ours`` with L_latent = ||cov(Z) - I||^2 of the batch
+  (``latent_estimator = "batch"``) at the paper's weight 0.2.
 
 Every variant takes the same number of optimisation steps (``epochs_coarse + epochs_fine`` epochs of the same
 batches).  Resumable: finished trainings and evaluations are skipped, an interrupted training resumes exactly.
 
-    python experiments/latent_ablation.py --data data/abl6 --out runs/ablation
+    python experiments/latent_ablation.py --data data/default32 --out runs/ablation --resolution 128 \
+        --eval-per-category 2 --pairs 4 --method mesh --samples 5000
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours", "ours_unbiased", "no_latent_norm")
+VARIANTS = ("drapenet_like", "single_stage", "no_grad", "no_latent", "ours", "no_hard_negatives", "batch_latent")
 SPLITS = ("unseen", "seen")
 REPO = Path(__file__).resolve().parents[1]
 
@@ -50,9 +51,8 @@ def variant_config(name: str, base=None):
     total = base.epochs_coarse + base.epochs_fine
     changes = {
         "ours": {},
-        "no_latent_norm": {"latent_norm": False},
-        # an optional L_latent estimator (the default is 'batch'); fp32 because it was trained on a CPU without bf16 units (precision only)
-        "ours_unbiased": {"latent_estimator": "unbiased", "bf16": False},
+        "no_hard_negatives": {"hard_negatives": 0},
+        "batch_latent": {"latent_estimator": "batch", "lambda_latent": 0.2},
         "no_grad": {"lambda_grad": 0.0},
         "no_latent": {"lambda_latent": 0.0},
         "single_stage": {"single_stage": True, "epochs_coarse": total, "epochs_fine": 0},
@@ -169,23 +169,24 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
               f"* Data: `{args.data}` built with `wordrobe data make --out {args.data} --per-category {per_cat} "
               f"--seed 0` (default DataConfig preset: 19 categories x {per_cat} garments; the 12 seen categories "
               "train, the 7 unseen categories are test-only).",
-              f"* Training: `LatentConfig.ablation()` = the `default()` architecture (latent {base.latent_dim}, "
-              f"decoders {base.decoder_blocks} x {base.decoder_width}, k = {base.k}, {base.n_points} encoder points, "
-              f"batch {base.batch_size}, AdamW lr {base.lr} with a cosine decay to {base.lr_final:g} x lr in each "
-              f"stage) with {base.queries_per_garment} queries per garment, "
-              f"{'bf16 autocast' if base.bf16 else 'fp32'}, L_latent by the {base.latent_estimator!r} formula and "
-              f"{base.epochs_coarse} + {base.epochs_fine} epochs (the default preset: {default.queries_per_garment} "
-              f"queries, {default.epochs_coarse} + {default.epochs_fine} epochs; the paper 20 + 10 epochs on "
-              "~25x more garments); single-stage variants train "
-              f"{base.epochs_coarse + base.epochs_fine} epochs in their one stage. Seed {args.seed}.",
+              f"* Training: `LatentConfig.ablation()` = the `default()` recipe ({base.decoder} decoder, feature "
+              f"grids {base.grid_res[0]}^3 / {base.grid_res[1]}^3, latent {base.latent_dim}, k = {base.k}, "
+              f"{base.n_points} encoder points, batch {base.batch_size}, {base.queries_per_garment} + "
+              f"{base.hard_negatives} hard-negative queries per garment, AdamW lr {base.lr:g}"
+              + (f" with a {base.lr_warmup:.0%} warm-up" if base.lr_warmup else "") +
+              f" and a cosine decay to {base.lr_final:g} x lr in each stage, "
+              f"{'bf16 autocast' if base.bf16 else 'fp32'}, L_latent by the {base.latent_estimator!r} formula at "
+              f"{base.lambda_latent:g}) with {base.epochs_coarse} + {base.epochs_fine} epochs (the default preset: "
+              f"{default.epochs_coarse} + {default.epochs_fine}; the paper 20 + 10 epochs on ~25x more garments); "
+              f"single-stage variants train {base.epochs_coarse + base.epochs_fine} epochs in their one stage. "
+              f"Seed {args.seed}.",
               f"* Evaluation: method `{args.method}` (" + ("NDF-style projected points, see the discussion"
               if args.method == "points" else f"MeshUDF meshes at resolution {args.resolution}") +
               f"; decoding precision per row in the tables), at most {args.eval_per_category} garment(s) per "
               f"category (the first by id), {args.samples} "
               f"surface samples per garment, {args.pairs} random interpolation pairs per split.",
-              "* Hardware: 2 shared CPU cores, 1 torch thread per process (another training ran at the same time, "
-              "so wall times are only indicative); rows trained in bf16 ran on a CPU with bf16 matrix units, the "
-              "fp32 rows on a 2 GHz Xeon without them (where bf16 is about 2x slower than fp32).", "",
+              "* Hardware: every row on the same 2-core 2 GHz Xeon, fp32, 1 torch thread per process (two variants "
+              "ran at a time, so wall times are only indicative).", "",
               "| variant | train (s) | eval unseen (s) | eval seen (s) |",
               "|---|---:|---:|---:|"]
     for v in dict.fromkeys(r["variant"] for r in rows):
@@ -204,8 +205,8 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
                   f"{'bf16' if default.bf16 else 'fp32'}) on the shipped model's dataset "
                   "(`data/default32`: the default DataConfig with 32 garments per category, 312 of them training), "
                   "seed 0, fp16 weights; made and evaluated by "
-                  "`bash experiments/train_default_model.sh`. Its test garments are other garments than the "
-                  "table's (another dataset), so compare orders of magnitude, not digits.",
+                  "`bash experiments/train_default_model.sh` (4 test garments per category instead of the "
+                  "table's 2, so compare orders of magnitude, not digits).",
                   "The mean-garment columns score the decoded mean training code against the same garments: the "
                   "baseline a reconstruction has to beat.",
                   "", "| split | CD x1e4 | P2S x1e2 | mean garment CD x1e4 | mean garment P2S x1e2 | Delta-area % "
@@ -227,20 +228,18 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
 
 
 DEFINITIONS = {
-    "ours": "two stages: encoder + coarse decoder on the coarse GT (L_dist + 0.3 L_grad + 0.2 L_latent, the paper's "
-            "batch formula ||cov(Z) - I||^2), then the "
-            "residual fine decoder on the fine GT (L_dist + 0.3 L_grad), stage 1 frozen; decoded with the fine output.",
+    "ours": "two stages with the default recipe (grid decoder, hard negatives): encoder + coarse decoder on the coarse "
+            "GT (L_dist + 0.3 L_grad + 0.05 L_latent, unbiased estimator), then the residual fine decoder on the fine "
+            "GT (L_dist + 0.3 L_grad), stage 1 frozen; decoded with the fine output.",
     "no_grad": "`ours` with lambda_grad = 0 in both stages.",
-    "no_latent_norm": "`ours` without the BatchNorm on the encoder's pooled code (`LatentConfig.latent_norm = "
-                      "False`): the paper's encoder.",
     "no_latent": "`ours` with lambda_latent = 0.",
-    "ours_unbiased": "`ours` with L_latent = an unbiased estimate of the population ||cov(Z) - I||^2 "
-                     "(`LatentConfig.latent_estimator = \"unbiased\"`, an option; not the default) instead of the "
-                     "batch's ||cov - I||^2; trained in fp32 (no bf16 units on that CPU).",
     "single_stage": "Ours*: the same encoder + coarse + residual fine decoders trained jointly in one stage, the loss "
-                    "(L_dist + 0.3 L_grad + 0.2 L_latent) on the fine output against the fine GT only; all epochs.",
+                    "(L_dist + 0.3 L_grad + 0.05 L_latent) on the fine output against the fine GT only; all epochs.",
     "drapenet_like": "encoder + one decoder trained directly on the fine GT with L_dist + 0.3 L_grad, no L_latent, "
                      "all epochs (DrapeNet's garment autoencoder, without its draping part).",
+    "no_hard_negatives": "`ours` without the hard-negative queries (`hard_negatives = 0`; our addition).",
+    "batch_latent": "`ours` with the paper's literal L_latent: ||cov(Z) - I||^2 of the batch of 8 codes "
+                    "(`latent_estimator = \"batch\"`) at the paper's weight 0.2.",
 }
 
 #: The paper's qualitative claims we can check (WordRobe Tables 1 and 4): (better, worse, metric keys, text).
@@ -249,8 +248,9 @@ CLAIMS = (
     ("ours", "single_stage", ("cd", "p2s"), "the two-stage (coarse-to-fine) training beats the single-stage Ours*"),
     ("ours", "no_latent", ("delta_area", "delta_vol"), "L_latent makes interpolation smoother"),
     ("ours", "no_grad", ("cd", "p2s"), "(our expectation; the paper ablates L_grad) L_grad helps the reconstruction"),
-    ("ours", "no_latent_norm", ("cd", "p2s"), "(our addition, not the paper's) normalising the code helps a short training"),
-    ("ours_unbiased", "ours", ("cd", "p2s"), "(our addition) the unbiased L_latent estimate helps small batches"),
+    ("ours", "no_hard_negatives", ("cd", "p2s"), "(our addition) hard negatives carve ghost parts"),
+    ("ours", "batch_latent", ("cd", "p2s"), "(our change) the unbiased, lighter L_latent reconstructs better than "
+                                            "the paper's batch formula at weight 0.2"),
 )
 
 

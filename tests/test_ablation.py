@@ -21,7 +21,7 @@ def ablation():
 def test_variants_differ_only_in_their_switch_and_share_the_budget(ablation):
     ours = dataclasses.asdict(ablation.variant_config("ours"))
     expected = {"ours": set(), "no_grad": {"lambda_grad"}, "no_latent": {"lambda_latent"},
-                "no_latent_norm": {"latent_norm"}, "ours_unbiased": {"latent_estimator", "bf16"},
+                "no_hard_negatives": {"hard_negatives"}, "batch_latent": {"latent_estimator", "lambda_latent"},
                 "single_stage": {"single_stage", "epochs_coarse", "epochs_fine"},
                 "drapenet_like": {"stage1_target", "lambda_latent", "epochs_coarse", "epochs_fine"}}
     assert set(expected) == set(ablation.VARIANTS) == set(ablation.DEFINITIONS)
@@ -29,6 +29,7 @@ def test_variants_differ_only_in_their_switch_and_share_the_budget(ablation):
         cfg = dataclasses.asdict(ablation.variant_config(name))
         assert {k for k in cfg if cfg[k] != ours[k]} == fields, name
         assert cfg["epochs_coarse"] + cfg["epochs_fine"] == ours["epochs_coarse"] + ours["epochs_fine"]
+    assert not ablation.variant_config("ours").bf16  # one precision for every row (issue 10)
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("nope")
 

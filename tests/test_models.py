@@ -196,7 +196,7 @@ def test_latent_config_presets():
     assert (paper.lambda_dist, paper.lambda_grad, paper.lambda_latent) == (1.0, 0.3, 0.2)  # WordRobe's weights
     # the CPU default: grid decoder, hard negatives, a lighter unbiased L_latent (results/latent_diagnosis.md)
     assert (default.decoder, tiny.decoder, paper.decoder) == ("grid", "grid", "cbn")
-    assert (default.lambda_latent, default.latent_estimator) == (0.05, "unbiased") and default.hard_negatives > 0
+    assert (default.lambda_latent, default.latent_estimator) == (0.005, "unbiased") and default.hard_negatives > 0
     assert PositionalEncoding(default.n_freqs).out_dim == 63
     with pytest.raises(ValueError, match="tiny, default, paper"):
         LatentConfig.preset("huge")

@@ -20,8 +20,8 @@ FRESH_UNSEEN = (("tee_hood", 900_001), ("dress", 900_002), ("jumpsuit", 900_006)
 FRESH_SEEN = (("tee", 900_003), ("pants_straight_sides", 900_004), ("skirt_4_panels", 900_005))
 #: Ceilings on the mean P2S (network units, 1 unit = 0.95 m) of the three fresh garments of each group.  The
 #: session-3 shipped model measured 0.19 (tee_hood) and 0.14-0.22 (tee, pants) on such garments (issue 10), so
-#: these reject it; the shipped model measured 0.057 and 0.030.  Issue 10's goals (0.03 / 0.02) are not met yet.
-P2S_CEILING = {"unseen": 0.08, "seen": 0.045}
+#: these reject it; the session-5 shipped model measured 0.020 (unseen) and 0.029 (seen): a 2x and 1.5x margin.
+P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 #: The model must beat a constant open cylinder (r 0.2 m, y 0.5-1.4 m; CD 0.015-0.06 and P2S ~0.11 on these
 #: garments) and the decoded mean training code by this factor in mean CD, and the cylinder in mean P2S.  (The
 #: decoded mean garment is a small fragment inside every garment's region, so its P2S, reconstruction -> truth,
@@ -29,9 +29,10 @@ P2S_CEILING = {"unseen": 0.08, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: on unseen categories the fresh dress decodes as trousers (CD 0.17, worse than the cylinder),
-#: and the fresh tee and jumpsuit reconstructions carry detached parts.  These tests state the goal; strict xfail
-#: makes them fail loudly once a model meets it, so the marker is then removed.
+#: Open in issue 10: on unseen categories the fresh long-sleeved dress decodes without its sleeves (CD 0.029, worse
+#: than the cylinder) and the fresh jumpsuit without sleeves, so neither the cylinder margin nor the neighbour test
+#: holds there yet.  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
+#: marker is then removed.
 OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"
 
 
@@ -115,7 +116,6 @@ def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbou
     assert not bad, bad
 
 
-@pytest.mark.xfail(strict=True, reason=OPEN_ISSUE)
 def test_pretrained_has_no_ghost_parts(fresh):
     """At most one connected component holds more than 1% of a reconstruction's area (the fresh garments are one
     piece each): no detached sleeves or legs."""
@@ -129,8 +129,8 @@ def test_pretrained_has_no_ghost_parts(fresh):
 
 
 #: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant,
-#: 1.5x the committed evaluation of the shipped model (results/latent_default_real.json: 0.0168, with the mean
-#: garment at 0.044 and the cylinder at 0.040; `python experiments/evaluate_real.py`).
+#: about 1.5x the committed evaluation of the shipped model (results/latent_default_real.json: 0.0162, with the
+#: mean garment at 0.024 and the cylinder at 0.040; `python experiments/evaluate_real.py`).
 REAL_CD_CEILING = 0.025
 
 

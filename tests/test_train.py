@@ -79,6 +79,20 @@ def test_unbiased_latent_loss_is_the_four_index_u_statistic():
         latent_loss(z, "population")
 
 
+def test_latent_loss_with_a_queue_uses_all_codes_and_steers_only_the_batch():
+    g = torch.Generator().manual_seed(2)
+    z = torch.randn(8, 32, generator=g, requires_grad=True)
+    queue = torch.randn(120, 32, generator=g)
+    loss = latent_loss(z, "unbiased", queue)  # the queue overrides the estimator: batch formula on 128 codes
+    assert loss.item() == pytest.approx(latent_loss(torch.cat([z, queue]).detach()).item(), rel=1e-6)
+    loss.backward()
+    assert z.grad.abs().sum() > 0
+    # 128 codes from N(0, I): the estimate is close to the population value 0 (8 codes alone give ~150)
+    assert latent_loss(torch.randn(128, 32, generator=g)).item() < 15
+    with pytest.raises(ValueError, match="does not match"):
+        latent_loss(z, "batch", torch.zeros(4, 16))
+
+
 def test_unbiased_latent_loss_does_not_reward_shrinking_small_batches():
     # batches of 8 codes in 32 dimensions from N(0, s^2 I): the population loss 32 (s^2 - 1)^2 is smallest at
     # s = 1; the paper's batch formula, averaged over batches, prefers codes shrunk towards their mean
@@ -141,7 +155,8 @@ def test_interrupted_run_resumes_exactly(data_dir, tmp_path):
     """2 epochs straight == 1 epoch, a crash in epoch 2, and resume (weights and metrics byte for byte)."""
     from wordrobe_lite.latent.train import train_latent
 
-    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1)
+    # with L_latent's queue of earlier codes, which the checkpoint must carry too
+    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, latent_queue=6)
     straight = _state(train_latent(data_dir, tmp_path / "a", cfg, seed=3, progress=False))
 
     def crash(ev):

@@ -9,9 +9,9 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import data, evaluate, latent, texture, train
+from .commands import data, embedder, evaluate, latent, texture, train
 
-GROUPS = (data, train, evaluate, latent, texture)
+GROUPS = (data, train, evaluate, latent, texture, embedder)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,7 +1,8 @@
 """Every configuration dataclass of the package, with its presets, and fast mode (notebooks 00, 01 and 04).
 
 * `DataConfig` (dataset and UDF ground truth, notebook 00), `LatentConfig` (latent space and its training,
-  notebook 01), `TextureConfig` (texturing, notebook 04).
+  notebook 01), `TextureConfig` (texturing, notebook 04), `EmbedderConfig` (the embedded text/image embedder,
+  notebook 03).
 * Every config has the presets `PRESETS`: ``tiny()`` (CI and ``WORDROBE_FAST=1``: seconds), ``default()`` (a
   laptop CPU) and ``paper()`` (the paper's sizes, for a GPU); a config may add named extras (``EXTRA_PRESETS``,
   e.g. ``LatentConfig.ablation()``).  ``Cls.preset(name)`` knows all of them, ``Cls.preset_names()`` lists them.
@@ -151,6 +152,7 @@ class LatentConfig(_Presets):
     lr: float = 1e-3                             # AdamW learning rate (peak)
     lr_schedule: str = "cosine"                  # per step within each stage: "cosine" (to lr * lr_final) or "constant"
     lr_final: float = 0.05                       # final learning rate of the cosine schedule, as a fraction of lr
+    lr_warmup: float = 0.0                       # share of each stage's steps with a linear warm-up from 0 to lr
     weight_decay: float = 1e-4                   # AdamW weight decay
     epochs_coarse: int = 30                      # stage 1: encoder + coarse decoder (one epoch = one pass over the garments)
     epochs_fine: int = 5                         # stage 2: fine decoder (stage-1 weights frozen)
@@ -161,6 +163,10 @@ class LatentConfig(_Presets):
     # biased towards shrinking codes when batch_size - 1 < latent_dim) or "unbiased" (the population value;
     # needs batch_size >= 4; measured no better in results/latent_ablation.md, so not the default)
     latent_estimator: str = "batch"
+    # codes of earlier steps (detached) that join the batch's codes in L_latent's covariance: 0 = the batch only.
+    # With a queue of M codes, L_latent = ||cov([Z; queue]) - I||^2 over B + M codes (MoCo-style memory, He et
+    # al. 2020): far less variance than any estimate from 8 codes (results/latent_diagnosis.md, fit probes)
+    latent_queue: int = 0
     bn_calibration: bool = True                  # re-estimate BatchNorm statistics on the train set ("precise BN")
     bn_calibration_every: int = 10               # ... every this many epochs and at the end of each stage
     group: str = "seen"                          # which garments train the latent space
@@ -184,7 +190,8 @@ class LatentConfig(_Presets):
     EXTRA_PRESETS = ("ablation",)
     # fields added later, with the value that reproduces what older checkpoints trained
     LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
-                       "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0}
+                       "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0,
+                       "lr_warmup": 0.0, "latent_queue": 0}
 
     def __post_init__(self):
         _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
@@ -194,6 +201,8 @@ class LatentConfig(_Presets):
             raise ValueError(f"LatentConfig.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, got {self.lr_schedule!r}")
         if not 0.0 <= float(self.lr_final) <= 1.0:
             raise ValueError(f"LatentConfig.lr_final is a fraction of lr in [0, 1], got {self.lr_final}")
+        if not 0.0 <= float(self.lr_warmup) < 1.0:
+            raise ValueError(f"LatentConfig.lr_warmup is a share of the steps in [0, 1), got {self.lr_warmup}")
         if int(self.bn_calibration_every) < 1:
             raise ValueError(f"LatentConfig.bn_calibration_every must be >= 1, got {self.bn_calibration_every}")
         if self.latent_norm and self.batch_size < 6:
@@ -206,7 +215,7 @@ class LatentConfig(_Presets):
                              "raise batch_size or set latent_estimator='batch'")
         if self.decoder not in DECODERS:
             raise ValueError(f"LatentConfig.decoder must be one of {', '.join(DECODERS)}, got {self.decoder!r}")
-        _at_least(self, 0, "hard_negatives")
+        _at_least(self, 0, "hard_negatives", "latent_queue")
         if self.decoder == "grid":
             if len(self.grid_res) != 2 or len(self.grid_channels) != 2:
                 raise ValueError("LatentConfig.grid_res and grid_channels need two values (coarse, fine decoder), "
@@ -235,11 +244,12 @@ class LatentConfig(_Presets):
     @classmethod
     def default(cls) -> "LatentConfig":
         # The shipped model's recipe (experiments/train_default_model.sh; why in results/latent_diagnosis.md): the
-        # grid decoder, hard negatives, L_latent unbiased at a weight that no longer drowns L_dist.  60 + 8 epochs
-        # on 312 training garments (39 steps per epoch) are ~2650 steps, ~45 min on two cores of a 2 GHz Xeon.
+        # grid decoder, hard negatives, and L_latent (unbiased estimator) at 0.005: at 0.05 its batch-to-batch noise
+        # on the encoder halved how well the decoders fit (fit probes).  100 + 8 epochs on 312 training garments
+        # (39 steps per epoch) are ~4200 steps, ~50 min on one core of a 2 GHz Xeon (a second thread adds little).
         return cls(decoder="grid", encoder_widths=(32, 32, 64, 128), queries_per_garment=2048, hard_negatives=512,
-                   grid_res=(32, 64), grid_channels=(16, 8), latent_estimator="unbiased", lambda_latent=0.05,
-                   epochs_coarse=60, epochs_fine=8)
+                   grid_res=(32, 64), grid_channels=(16, 8), latent_estimator="unbiased", lambda_latent=0.005,
+                   epochs_coarse=100, epochs_fine=8)
 
     @classmethod
     def paper(cls) -> "LatentConfig":
@@ -252,13 +262,11 @@ class LatentConfig(_Presets):
     def ablation(cls) -> "LatentConfig":
         """The reduced budget shared by every variant of the latent ablation (``experiments/latent_ablation.py``).
 
-        The ``default()`` recipe with half the queries and 55 epochs (~440 steps on a 6-per-category dataset),
-        bf16 autocast (about 10 minutes per variant on one core of a CPU with bf16 matrix units; on one without,
-        bf16 is about 2x slower than fp32: ``python bench/train.py``) and the paper's literal batch formula for
-        L_latent, so that the paper's variants are the paper's method; the variants change only the switches
-        below and the loss weights.
+        The ``default()`` recipe (grid decoder, hard negatives, fp32) with 30 + 6 epochs instead of the default's:
+        ~1400 steps on the shipped model's 312 training garments, about 15 minutes per variant on one core of a
+        2 GHz Xeon.  The variants change only the switches below and the loss weights.
         """
-        return cls(queries_per_garment=512, epochs_coarse=40, epochs_fine=15, bf16=True, latent_estimator="batch")
+        return dataclasses.replace(cls.default(), epochs_coarse=30, epochs_fine=6)
 
 
 @dataclass(frozen=True)
@@ -291,3 +299,78 @@ class TextureConfig(_Presets):
     def paper(cls) -> "TextureConfig":
         # Text2Tex: 36 candidate views, a longer generation schedule and a refinement pass
         return cls(resolution=2048, view_size=512, padding=8, n_views=20, refine_views=6)
+
+
+@dataclass(frozen=True)
+class EmbedderConfig(_Presets):
+    """The embedded CLIP-like embedder "minilm-lit": a locked MiniLM text tower and a small CNN image tower trained
+    to meet it (LiT, Zhai et al. 2022), on renders of procedural garments (``wordrobe_lite.text.lit``, notebook 03).
+
+    ``categories`` = () means all 19.  Every garment gets ``photo_views`` textured renders and ``sketch_views``
+    sketch renders (random views, random texture prompts, ``caption_variants`` captions each); held-out garments
+    (other seeds) make the evaluation pool.  ``steps`` steps of ``batch_size`` distinct garments.
+    """
+
+    image_size: int = 96                  # image tower input (pixels, square)
+    widths: tuple = (24, 48, 96, 192)     # CNN stage widths (each stage halves the resolution)
+    head_width: int = 512                 # hidden width of the projection head (-> 384, the text tower's size)
+    categories: tuple = ()                # garment categories of the training renders (() = all 19)
+    garments_per_category: int = 24       # training garments per category
+    photo_views: int = 6                  # textured renders per training garment
+    sketch_views: int = 3                 # sketch renders per training garment
+    caption_variants: int = 3             # captions per render (one drawn per step)
+    eval_garments_per_category: int = 4   # held-out garments per category (evaluation)
+    eval_photo_views: int = 2
+    eval_sketch_views: int = 1
+    tight_share: float = 0.5              # share of views framed tightly on the garment (else on the whole body)
+    batch_size: int = 128                 # garments (one render each) per step: the InfoNCE batch
+    steps: int = 1500
+    lr: float = 2e-3                      # AdamW peak learning rate (linear warm-up, cosine decay to lr * lr_final)
+    lr_final: float = 0.05
+    warmup_steps: int = 50
+    weight_decay: float = 0.05
+    temperature: float = 0.07             # initial softmax temperature (learned, CLIP's initialisation)
+    checkpoint_every: int = 100           # steps between atomic checkpoints
+
+    def __post_init__(self):
+        _at_least(self, 16, "image_size")
+        _at_least(self, 1, "head_width", "garments_per_category", "caption_variants", "eval_garments_per_category",
+                  "steps", "checkpoint_every")
+        _at_least(self, 0, "photo_views", "sketch_views", "eval_photo_views", "eval_sketch_views", "warmup_steps")
+        _at_least(self, 2, "batch_size")
+        if not self.widths or min(int(w) for w in self.widths) < 1:
+            raise ValueError(f"EmbedderConfig.widths needs positive stage widths, got {self.widths}")
+        if int(self.image_size) % 2 ** len(self.widths):
+            raise ValueError(f"EmbedderConfig.image_size ({self.image_size}) must be divisible by 2**len(widths) "
+                             f"= {2 ** len(self.widths)}")
+        if int(self.photo_views) + int(self.sketch_views) < 1:
+            raise ValueError("EmbedderConfig needs at least one photo or sketch view per training garment")
+        if not 0.0 <= float(self.tight_share) <= 1.0:
+            raise ValueError(f"EmbedderConfig.tight_share is a share in [0, 1], got {self.tight_share}")
+        if float(self.lr) <= 0 or not 0.0 <= float(self.lr_final) <= 1.0:
+            raise ValueError(f"EmbedderConfig needs lr > 0 and lr_final in [0, 1], got {self.lr}, {self.lr_final}")
+        if not 0.0 < float(self.temperature) < 1.0:
+            raise ValueError(f"EmbedderConfig.temperature must lie in (0, 1), got {self.temperature}")
+
+    @classmethod
+    def tiny(cls) -> "EmbedderConfig":
+        # CI and fast mode: 6 categories, seconds of rendering and about 10 s of training on one core
+        return cls(image_size=64, widths=(8, 16, 32, 64), head_width=128,
+                   categories=("tee", "tee_sleeveless", "dress", "skirt_4_panels", "pants_straight_sides", "jacket_hood"),
+                   garments_per_category=4, photo_views=3, sketch_views=1, caption_variants=2,
+                   eval_garments_per_category=2, eval_photo_views=2, eval_sketch_views=1, batch_size=24, steps=80,
+                   lr=3e-3, warmup_steps=5, checkpoint_every=20)
+
+    @classmethod
+    def default(cls) -> "EmbedderConfig":
+        # the shipped weights (experiments/train_embedder.sh): 456 training garments, 4104 renders.  Measured at ONE
+        # thread, niced, beside two other training jobs on a 2-core 2 GHz Xeon: 5.5 min rendering + captioning and
+        # 37 min for the 1500 steps (0.9-1.5 s per step); two free cores take roughly half of that
+        return cls()
+
+    @classmethod
+    def paper(cls) -> "EmbedderConfig":
+        # a larger version for a GPU (CLIP itself is far beyond this; use the "clip" backend for the real thing)
+        return cls(image_size=128, widths=(32, 64, 128, 256), head_width=1024, garments_per_category=96,
+                   photo_views=10, sketch_views=4, eval_garments_per_category=8, batch_size=256, steps=20_000,
+                   lr=1e-3, warmup_steps=500, checkpoint_every=500)

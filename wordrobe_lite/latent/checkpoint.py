@@ -102,7 +102,7 @@ def _config_mismatch(saved: dict, config: LatentConfig) -> list[str]:
     now = config_to_dict(config)
     # checkpoints older than the ablation switches were trained with their defaults
     defaults = config_to_dict(LatentConfig())
-    saved = {**{k: defaults[k] for k in ("stage1_target", "single_stage")}, **saved}
+    saved = {**{k: defaults[k] for k in ("stage1_target", "single_stage")}, **LatentConfig.LEGACY_DEFAULTS, **saved}
     return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
             if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
 

@@ -41,8 +41,8 @@ def grad_loss(pred_grad: torch.Tensor, gt_grad: torch.Tensor, gt_udf: torch.Tens
     return (sq * mask).sum() / n
 
 
-def latent_loss(z: torch.Tensor, estimator: str = "batch") -> torch.Tensor:
-    """``|| cov(Z) - I ||_F^2`` for latents ``Z (B, L)``, estimated from one batch.
+def latent_loss(z: torch.Tensor, estimator: str = "batch", queue: torch.Tensor | None = None) -> torch.Tensor:
+    """``|| cov(Z) - I ||_F^2`` for latents ``Z (B, L)``, estimated from one batch (and a queue of earlier codes).
 
     * ``"batch"`` (the paper's formula): the squared Frobenius norm of the batch's unbiased covariance minus I.
       Needs two garments; a batch of one returns 0 (still differentiable).  With B - 1 < L its expectation is
@@ -54,11 +54,17 @@ def latent_loss(z: torch.Tensor, estimator: str = "batch") -> torch.Tensor:
       ``((z_a - z_b) . (z_c - z_d))^2 / 4`` over all distinct a, b, c, d in closed form.  Its expected gradient
       is the gradient of the population objective, free of the small-batch bias; it needs B >= 4 and, being an
       estimate, can be negative on a batch.
+    * ``queue (M, L)``: codes of earlier steps (no gradient) that join the batch: the batch formula over all
+      ``B + M`` codes, whatever ``estimator`` says.  Gradients reach only the batch's codes.
     """
     if z.ndim != 2:
         raise ValueError(f"expected latents of shape (B, L), got {tuple(z.shape)}")
     if estimator not in ("batch", "unbiased"):
         raise ValueError(f"latent_loss estimator must be 'batch' or 'unbiased', got {estimator!r}")
+    if queue is not None and len(queue):
+        if queue.ndim != 2 or queue.shape[1] != z.shape[1]:
+            raise ValueError(f"latent queue of shape {tuple(queue.shape)} does not match latents {tuple(z.shape)}")
+        z, estimator = torch.cat([z.float(), queue.detach().float().to(z.device)]), "batch"
     b, l = z.shape
     if b < 2:
         return z.sum() * 0.0

@@ -53,13 +53,17 @@ LR_SCHEDULES = _config.LR_SCHEDULES
 
 
 def learning_rate(config: LatentConfig, step: int, total: int) -> float:
-    """Learning rate of step ``step`` of ``total`` in a stage: constant, or cosine from lr to lr * lr_final.
+    """Learning rate of step ``step`` of ``total`` in a stage: an optional linear warm-up (``lr_warmup``), then
+    constant, or cosine from lr to lr * lr_final.
 
     A pure function of the step (no scheduler state), so a resumed run follows the same schedule.
     """
-    if config.lr_schedule == "constant" or total <= 1:
+    warm = int(round(float(config.lr_warmup) * total))
+    if step < warm:  # linear warm-up over the first lr_warmup share of the steps (Goyal et al. 2017)
+        return float(config.lr) * (step + 1) / warm
+    if config.lr_schedule == "constant" or total - warm <= 1:
         return float(config.lr)
-    t = min(max(step / (total - 1), 0.0), 1.0)
+    t = min(max((step - warm) / (total - warm - 1), 0.0), 1.0)
     return float(config.lr) * (config.lr_final + (1.0 - config.lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
@@ -283,8 +287,11 @@ def stage_forward(model, stage: str, level: str | None = None):
     return StageForward()
 
 
-def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: str, device):
+def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: str, device, queue=None):
     """One optimisation step; returns the detached ``[loss, dist, grad, latent]`` (fp32 tensor).
+
+    ``queue``: a list holding the ``(M, L)`` tensor of earlier codes for L_latent (``config.latent_queue > 0``);
+    it is updated in place with this batch's codes (newest first, at most ``latent_queue`` rows).
 
     ``lambda_dist L_dist + lambda_grad L_grad (+ lambda_latent L_latent in stage "coarse")``; the forward runs
     under bfloat16 autocast when ``config.bf16`` (losses in fp32).  Raises FloatingPointError on a
@@ -303,13 +310,17 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     # a batch of fewer than 4 garments (only on datasets smaller than 4 garments per step) cannot carry the
     # unbiased estimate; it falls back to the paper's batch formula
     estimator = config.latent_estimator if z.shape[0] >= 4 else "batch"
-    l_lat = latent_loss(z, estimator) if lam_latent > 0 else torch.zeros((), device=device)
+    bank = queue[0] if queue else None
+    l_lat = latent_loss(z, estimator, bank) if lam_latent > 0 else torch.zeros((), device=device)
     loss = config.lambda_dist * l_dist + config.lambda_grad * l_grad + lam_latent * l_lat
     if not torch.isfinite(loss):
         raise FloatingPointError("non-finite loss (lower --lr or disable --bf16)")
     opt.zero_grad(set_to_none=True)
     loss.backward()
     opt.step()
+    if queue is not None and config.latent_queue > 0 and stage == "coarse":
+        new = z.detach().float().cpu()
+        queue[:] = [torch.cat([new, queue[0]])[: config.latent_queue] if queue else new[: config.latent_queue]]
     return torch.stack([loss, l_dist, l_grad, l_lat]).detach().float()
 
 
@@ -391,11 +402,13 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
         history: list[dict] = []
         completed: list[str] = []
         latent_stats = None
+        queue: list = []  # L_latent's queue of earlier codes (config.latent_queue), saved with the checkpoint
         cur_stage, cur_epoch, opt_state = None, 0, None
         if ckpt is not None:
             model.load_state_dict(ckpt["model"])
             history, completed = list(ckpt["history"]), list(ckpt["completed"])
             latent_stats = ckpt.get("latent_stats")
+            queue = [ckpt["latent_queue"]] if ckpt.get("latent_queue") is not None else []
             cur_stage, cur_epoch, opt_state = ckpt["stage"], int(ckpt["epoch"]), ckpt.get("optimizer")
             _set_rng_state(ckpt["rng"])
         if "fine" in plan and "coarse" not in plan and "coarse" not in completed:
@@ -443,7 +456,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                             group["lr"] = lr
                         b = {k: v.to(device) for k, v in trainset.batch(idx, st, seed, epoch).items()}
                         try:
-                            vals = training_step(step_module, opt, b, config, st, device)
+                            vals = training_step(step_module, opt, b, config, st, device, queue)
                         except FloatingPointError as exc:
                             raise FloatingPointError(f"{exc} at {st} epoch {epoch} step {step}") from None
                         if world > 1:
@@ -480,7 +493,8 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                             "data": {"root": str(Path(data_dir).resolve()), "ids": trainset.ids},
                             "stage": st, "epoch": epoch + 1, "completed": list(completed),
                             "model": model.state_dict(), "optimizer": opt.state_dict(), "rng": _rng_state(),
-                            "history": history, "latent_stats": latent_stats})
+                            "history": history, "latent_stats": latent_stats,
+                            "latent_queue": queue[0] if queue else None})
                         _write_metrics(out, history)
                         # the plot costs ~0.3 s: draw it at the end of a stage and at most once a minute
                         if done or time.monotonic() - last_plot > PLOT_EVERY_S:

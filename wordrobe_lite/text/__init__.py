@@ -1,0 +1,16 @@
+"""Text, sketches and images in one embedding space (notebook 03).
+
+* `embedder`: the protocol (`Embedder`: ``embed_text``, ``embed_image``, ``identity``), `check_identity`,
+  `load_embedder` ("minilm-lit", the embedded default, or "clip");
+* `images`: reading and normalising user images (any size, transparent or white background);
+* `towers`: the locked MiniLM text tower and the small CNN image tower of "minilm-lit";
+* `minilm_lit`: the "minilm-lit" backend and its model files (the shipped ``assets/embedder_default.pt``);
+* `clip`: transformers' CLIP, loaded offline;
+* `renders`: textured and sketch renders of garments with captions (the LiT training data);
+* `lit`: LiT training of the image tower against the locked text tower (``wordrobe train embedder``);
+* `retrieval`: text<->image retrieval and the modality gap (``wordrobe evaluate embedder``);
+* `onnx_export`: export to ONNX and the onnxruntime parity check;
+
+Nothing heavy is imported with the package; import the module you use, e.g.
+``from wordrobe_lite.text.embedder import load_embedder``.
+"""
