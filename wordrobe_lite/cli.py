@@ -9,9 +9,9 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import data, embedder, evaluate, latent, texture, train
+from .commands import data, embedder, evaluate, latent, mapping, texture, train
 
-GROUPS = (data, train, evaluate, latent, texture, embedder)
+GROUPS = (data, train, evaluate, latent, texture, embedder, mapping)
 
 
 def build_parser() -> argparse.ArgumentParser:

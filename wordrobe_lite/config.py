@@ -374,3 +374,98 @@ class EmbedderConfig(_Presets):
         return cls(image_size=128, widths=(32, 64, 128, 256), head_width=1024, garments_per_category=96,
                    photo_views=10, sketch_views=4, eval_garments_per_category=8, batch_size=256, steps=20_000,
                    lr=1e-3, warmup_steps=500, checkpoint_every=500)
+
+
+#: Losses and supervisions of the text/image -> latent mapping (`MappingConfig`).
+MAPPING_LOSSES = ("l1", "l2", "l1_cos")
+MAPPING_SUPERVISIONS = ("weak", "text", "mixed")
+
+
+@dataclass(frozen=True)
+class MappingConfig(_Presets):
+    """The mapping network ``MLP_map``: embedding -> garment latent (WordRobe §3.2, ``wordrobe_lite.text.mapping``,
+    notebook 03).
+
+    Pairs (``wordrobe_lite.text.pairs``): every garment of ``categories`` (() = all 19) is rendered
+    ``views_per_garment`` times from random views, textured from the template prompt; ``garments_per_category``
+    garments per category train the mapping and ``test_garments_per_category`` more are held out for its MSE test
+    (garments, not categories, are held out).  With ``--data DIR`` the dataset's garments are used instead and
+    ``test_fraction`` of each category is held out.  ``supervision``: "weak" (image embeddings, the paper), "text"
+    (caption embeddings) or "mixed" (a ``text_share`` of each batch from captions).  ``loss``: "l1" (the paper's
+    choice), "l2" or "l1_cos" (L1 + ``cos_weight`` x (1 - cosine)), on standardised latents.
+    """
+
+    # pairs (what `wordrobe_lite.text.pairs` renders and caches)
+    categories: tuple = ()                # () = all 19
+    garments_per_category: int = 80       # procedural garments per category that train the mapping
+    test_garments_per_category: int = 4   # procedural garments per category held out for the MSE test
+    test_fraction: float = 0.15           # share of each category held out when garments come from a dataset
+    views_per_garment: int = 4            # random views (and template textures) per garment
+    image_size: int = 96                  # render size (pixels); the embedder resizes to its own input
+    tight_share: float = 0.5              # share of views framed tightly on the garment (else on the body)
+    surface_points: int = 4096            # surface samples stored per garment (split into latent_samples point sets)
+    latent_samples: int = 4               # φ = mean of the encoder's latents of this many disjoint point sets
+    caption_variants: int = 5             # geometry captions per garment (text supervision, evaluation)
+    texture_backend: str = "procedural"   # "procedural" (embedded) or "controlnet" (real weights)
+    # the network (paper §Implementation: 10 layers, skip from the input to the 4th hidden layer)
+    width: int = 128
+    layers: int = 10
+    skip_layer: int = 4
+    # training
+    loss: str = "l1"
+    cos_weight: float = 1.0
+    supervision: str = "weak"
+    text_share: float = 0.5
+    input_noise: float = 0.03             # Gaussian noise (per dimension) added to unit inputs, then renormalised
+    batch_size: int = 256
+    steps: int = 2000
+    lr: float = 1e-3                      # AdamW peak (linear warm-up, cosine to lr * lr_final)
+    lr_final: float = 0.05
+    warmup_steps: int = 50
+    weight_decay: float = 0.3
+    eval_every: int = 250                 # steps between held-out MSE evaluations
+    checkpoint_every: int = 250           # steps between atomic checkpoints
+
+    def __post_init__(self):
+        _at_least(self, 1, "garments_per_category", "views_per_garment", "caption_variants", "width", "steps",
+                  "batch_size", "eval_every", "checkpoint_every", "latent_samples")
+        _at_least(self, 0, "test_garments_per_category", "warmup_steps")
+        _at_least(self, 16, "image_size", "surface_points")
+        if int(self.layers) < 2 or not 1 <= int(self.skip_layer) < int(self.layers):
+            raise ValueError(f"MappingConfig needs layers >= 2 and 1 <= skip_layer < layers, got {self.layers}, "
+                             f"{self.skip_layer}")
+        for name, value, allowed in (("loss", self.loss, MAPPING_LOSSES),
+                                     ("supervision", self.supervision, MAPPING_SUPERVISIONS),
+                                     ("texture_backend", self.texture_backend, ("procedural", "controlnet"))):
+            if value not in allowed:
+                raise ValueError(f"MappingConfig.{name} must be one of {', '.join(allowed)}, got {value!r}")
+        for name in ("test_fraction", "tight_share", "text_share"):
+            if not 0.0 <= float(getattr(self, name)) <= 1.0:
+                raise ValueError(f"MappingConfig.{name} is a share in [0, 1], got {getattr(self, name)}")
+        if float(self.lr) <= 0 or not 0.0 <= float(self.lr_final) <= 1.0:
+            raise ValueError(f"MappingConfig needs lr > 0 and lr_final in [0, 1], got {self.lr}, {self.lr_final}")
+        if float(self.cos_weight) < 0 or float(self.input_noise) < 0 or float(self.weight_decay) < 0:
+            raise ValueError("MappingConfig.cos_weight, input_noise and weight_decay must be >= 0")
+
+    @classmethod
+    def tiny(cls) -> "MappingConfig":
+        # CI and fast mode: the tiny embedder's 6 categories, a few garments, seconds of training on one core
+        return cls(categories=("tee", "tee_sleeveless", "dress", "skirt_4_panels", "pants_straight_sides",
+                               "jacket_hood"),
+                   garments_per_category=4, test_garments_per_category=1, views_per_garment=2, image_size=64,
+                   surface_points=2048, latent_samples=2, caption_variants=3, width=64, batch_size=32, steps=150,
+                   warmup_steps=10, eval_every=50, checkpoint_every=50)
+
+    @classmethod
+    def default(cls) -> "MappingConfig":
+        # the shipped mapping (experiments/train_mapping.sh): 19 x (80 + 4) procedural garments, 4 views each.
+        # Rendering them took 14 min on one niced core beside a training job (cached, and independent of the latent
+        # model); the 2000 steps about 25 s.  With 20 garments per category, or without weight decay 0.3 and the
+        # input noise, the MLP memorised the training garments (held-out MSE above the mean latent's)
+        return cls()
+
+    @classmethod
+    def paper(cls) -> "MappingConfig":
+        # closer to the paper's data (about 100 garments per category, many textured views) for a GPU
+        return cls(garments_per_category=100, test_garments_per_category=10, views_per_garment=10, width=512,
+                   batch_size=512, steps=20_000, warmup_steps=500, eval_every=1000, checkpoint_every=1000)

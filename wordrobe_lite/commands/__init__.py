@@ -1,7 +1,8 @@
 """Subcommand groups of the ``wordrobe`` console script, one module per group (see ``wordrobe_lite.cli``):
 
 ``data`` (notebook 00), ``train`` and ``evaluate`` (groups that other trainers can join; notebook 01), ``latent``
-(``reconstruct``, ``sample``, ``interpolate``; notebook 01) and ``texture`` (notebook 04).
+(``reconstruct``, ``sample``, ``interpolate``; notebook 01), ``texture`` (notebook 04), ``embedder`` and ``mapping``
+(``train embedder``, ``train mapping``, ``text2garment``, ``image2garment``; notebook 03).
 """
 from __future__ import annotations
 

@@ -10,6 +10,12 @@
 * `lit`: LiT training of the image tower against the locked text tower (``wordrobe train embedder``);
 * `retrieval`: text<->image retrieval and the modality gap (``wordrobe evaluate embedder``);
 * `onnx_export`: export to ONNX and the onnxruntime parity check;
+* `pairs`: the weak-supervision pairs of WordRobe §3.2 (template-textured renders -> ψ, garment latents φ), cached;
+* `mapping`: ``MLP_map`` (embedding -> latent), its model files (``assets/mapping_default.pt``) and identities;
+* `map_train`: training the mapping (``wordrobe train mapping``);
+* `garment`: prompt or picture -> latent -> mesh, and the output folders of ``wordrobe text2garment`` /
+  ``image2garment``;
+* `prompt_suite`: does the garment match the words (category prompts, attribute pairs).
 
 Nothing heavy is imported with the package; import the module you use, e.g.
 ``from wordrobe_lite.text.embedder import load_embedder``.

@@ -1,0 +1,151 @@
+"""``wordrobe train mapping``, ``wordrobe text2garment`` and ``wordrobe image2garment`` (notebook 03_text_to_garment).
+
+``train mapping`` joins the ``train`` group (`train.train_subparsers`).  The two generation commands check their
+input (prompt, image, output folder) before any model is loaded, load the mapping before the embedder (so that a
+missing or mismatched mapping fails in a second, not after the text tower has loaded), and write their folder all
+at once (`wordrobe_lite.text.garment.write_outputs`).
+"""
+from __future__ import annotations
+
+from ..config import MAPPING_LOSSES, MAPPING_SUPERVISIONS, MappingConfig
+from .train import train_subparsers
+
+EMBEDDERS = ("minilm-lit", "clip")
+
+
+def add_parser(subparsers) -> None:
+    """Register ``wordrobe train mapping``, ``wordrobe text2garment`` and ``wordrobe image2garment``."""
+    p = train_subparsers(subparsers).add_parser(
+        "mapping", help="train MLP_map: embedding -> garment latent (weakly supervised, WordRobe §3.2)",
+        description="Render garments of all 19 categories from random views, textured from the template prompt "
+                    "'a garment made of {MATERIAL}, with {COLOR} colors', embed the renders (no text) and train "
+                    "MLP_map from those image embeddings to the garments' latents (held-out garments give the "
+                    "MSE test). Renders and embeddings are cached in --pairs; checkpoint.pt, metrics.jsonl and "
+                    "loss_curve.png go to --out every few steps.")
+    p.add_argument("--latent", default="pretrained", help="latent model: a run folder of `wordrobe train latent`, "
+                                                         "a model file, or 'pretrained' (the shipped one)")
+    p.add_argument("--data", default=None, help="dataset folder of `wordrobe data make` whose garments to use "
+                                               "(default: procedural garments generated from --seed)")
+    p.add_argument("--out", required=True, help="run folder for checkpoint.pt, metrics.jsonl, loss_curve.png")
+    p.add_argument("--embedder", default="minilm-lit", choices=EMBEDDERS, help="embedder backend")
+    p.add_argument("--embedder-weights", default=None,
+                   help="minilm-lit: model file or run folder (default: the shipped weights); clip: model folder")
+    p.add_argument("--loss", default=None, choices=MAPPING_LOSSES, help="training loss (default: the preset's, l1)")
+    p.add_argument("--supervision", default=None, choices=MAPPING_SUPERVISIONS,
+                   help="weak: render embeddings (the paper); text: caption embeddings; mixed: both "
+                        "(default: the preset's, weak)")
+    p.add_argument("--preset", default="default", choices=MappingConfig.preset_names(),
+                   help="MappingConfig preset: tiny (CI, seconds), default (the shipped mapping), paper (GPU)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (garments, views, textures, batches, weights)")
+    p.add_argument("--texture", default=None, choices=("procedural", "controlnet"),
+                   help="texture generator of the renders (default: the preset's, procedural; controlnet needs "
+                        "local Stable Diffusion + depth ControlNet weights and minutes per render on a CPU)")
+    p.add_argument("--steps", type=int, help="training steps (default: the preset's)")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted run in --out exactly")
+    p.add_argument("--pairs", default=None, help="folder caching the renders and embeddings "
+                                                "(default: $WORDROBE_CACHE/mapping_pairs/<settings>)")
+    p.add_argument("--export", default=None, metavar="FILE.pt",
+                   help="also write the finished run as a small model file here")
+    p.add_argument("--threads", type=int, help="torch CPU threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_train_mapping)
+
+    for name, what in (("text2garment", "PROMPT"), ("image2garment", "IMAGE")):
+        if name == "text2garment":
+            g = subparsers.add_parser(
+                name, help="a garment mesh from a text prompt",
+                description="Embed the prompt with the text tower, map it to a garment latent with MLP_map and "
+                            "decode it (MeshUDF). Writes garment.obj (canonical metres), preview.png and "
+                            "garment.json (latent, embedder/mapping/latent-model identities, prompt) into --out.")
+            g.add_argument("prompt", metavar=what, help='garment description, e.g. "a sleeveless knee-length dress"')
+        else:
+            g = subparsers.add_parser(
+                name, help="a garment mesh from a sketch or photo",
+                description="Embed the picture (PNG/JPG, any size, white or transparent background) with the image "
+                            "tower, map it to a garment latent with MLP_map and decode it. Writes garment.obj, "
+                            "preview.png (picture | front | side | back) and garment.json into --out.")
+            g.add_argument("image", metavar=what, help="sketch or photo file")
+        g.add_argument("--out", required=True, help="output folder (written all at once)")
+        g.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
+        g.add_argument("--mapping", default=None, help="mapping model file or run folder of `wordrobe train mapping` "
+                                                      "(default: the shipped wordrobe_lite/assets/mapping_default.pt)")
+        g.add_argument("--embedder", default=None, choices=EMBEDDERS,
+                       help="embedder backend (default: the one the mapping was trained with)")
+        g.add_argument("--embedder-weights", default=None, help="weights of the embedder (default: the shipped ones)")
+        g.add_argument("--latent", default=None, help="latent model (default: the one the mapping was trained "
+                                                     "against; 'pretrained' is the shipped one)")
+        g.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
+        g.add_argument("--threads", type=int, help="torch CPU threads")
+        g.set_defaults(func=_text2garment if name == "text2garment" else _image2garment)
+
+
+def _threads(n) -> None:
+    if n:
+        import torch
+
+        torch.set_num_threads(int(n))
+
+
+def _train_mapping(args) -> int:
+    import dataclasses
+
+    config = MappingConfig.preset(args.preset)
+    changes = {k: v for k, v in (("loss", args.loss), ("supervision", args.supervision), ("steps", args.steps),
+                                 ("texture_backend", args.texture)) if v is not None}
+    config = dataclasses.replace(config, **changes)
+    _threads(args.threads)
+    from ..text.map_train import read_checkpoint, train_from_models
+
+    path = train_from_models(args.out, latent=args.latent, embedder=args.embedder,
+                             embedder_weights=args.embedder_weights, config=config, seed=args.seed,
+                             data_dir=args.data, pairs_dir=args.pairs, resume=args.resume,
+                             progress=not args.no_progress)
+    r = read_checkpoint(path)["result"]
+    print(f"mapping trained ({config.supervision}, {config.loss}, {r['steps']} steps, {r['train_s']:.0f} s): "
+          f"held-out MSE {r['mse_image']:.4f} on renders, {r['mse_text']:.4f} on captions, "
+          f"{r['mse_const']:.4f} for the mean latent; {path}")
+    if args.export:
+        from ..text.mapping import export_asset
+
+        print(f"wrote {export_asset(path, args.export)}")
+    return 0
+
+
+def _generate(args, kind: str) -> int:
+    from ..text.garment import Text2Garment, check_out, check_prompt, write_outputs
+
+    if args.resolution < 8:
+        raise ValueError(f"--resolution must be at least 8, got {args.resolution}")
+    check_out(args.out, args.overwrite)
+    if kind == "text":
+        prompt = check_prompt(args.prompt)
+        picture = None
+    else:
+        from ..text.images import load_image
+
+        picture = load_image(args.image)                # unreadable / 1x1 / 16k x 16k refused here
+    _threads(args.threads)
+    t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
+    if kind == "text":
+        z = t2g.latent_from_text(prompt)
+        record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution))
+        title = prompt
+    else:
+        from pathlib import Path
+
+        z = t2g.latent_from_image(picture)
+        record = t2g.record(z, kind="image2garment", image=str(Path(args.image).resolve()),
+                            resolution=int(args.resolution))
+        title = Path(args.image).name
+    mesh = t2g.decode(z, args.resolution)
+    out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite)
+    print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png and garment.json")
+    return 0
+
+
+def _text2garment(args) -> int:
+    return _generate(args, "text")
+
+
+def _image2garment(args) -> int:
+    return _generate(args, "image")

@@ -1,0 +1,208 @@
+"""Words or a picture -> a latent -> a garment mesh, and the output folders of ``wordrobe text2garment`` and
+``wordrobe image2garment`` (notebook 03_text_to_garment).
+
+WordRobe §3.2 at inference: the prompt's *text* embedding (or a sketch's or photo's image embedding) goes through
+``MLP_map`` to a garment latent, which the latent model decodes (MeshUDF) into an open mesh.  `Text2Garment` holds
+the three models after checking that they belong together (the mapping stores the identities of the embedder and
+the latent model it was trained with; `wordrobe_lite.text.mapping`).
+
+**Inputs.**  `check_prompt` accepts a garment description of 1 to `MAX_PROMPT_CHARS` characters.  Non-ASCII text
+is *accepted*: it is NFKC-normalised (typographic quotes and dashes, full-width letters become their plain forms)
+and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
+embedded text tower was only ever paired with English garment words, so such prompts are understood only as far as
+their English words go.  Control characters, and prompts without a single letter, are refused.  Images go through
+`wordrobe_lite.text.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
+
+**Outputs** (`write_outputs`): ``garment.obj`` (canonical metres), ``preview.png`` (front, side and back on the
+body's frame, beside the input picture for image2garment) and ``garment.json`` (prompt or image, latent, identities
+of the embedder, the mapping and the latent model).  Everything is written into a temporary folder beside ``out``
+and renamed into place at the end, so a failure leaves no half-written folder; an existing non-empty ``out`` is
+replaced only with ``overwrite=True``.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import unicodedata
+from pathlib import Path
+
+import numpy as np
+
+from .. import fileio
+
+#: Longest accepted prompt, characters (the text tower reads at most 128 tokens; garment prompts are a line).
+MAX_PROMPT_CHARS = 500
+
+
+def check_prompt(prompt) -> str:
+    """The prompt, NFKC-normalised with whitespace collapsed, or a ValueError saying what is wrong with it."""
+    if not isinstance(prompt, str):
+        raise ValueError(f"a prompt is text, got {type(prompt).__name__}")
+    text = unicodedata.normalize("NFKC", prompt)
+    bad = sorted({f"U+{ord(ch):04X}" for ch in text if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co")
+                  and ch not in "\t\n\r"})
+    if bad:
+        raise ValueError(f"the prompt contains control or invisible characters ({', '.join(bad[:5])}); "
+                         "type it as plain text")
+    text = " ".join(text.split())
+    if not text:
+        raise ValueError('the prompt is empty; describe the garment, e.g. "a sleeveless knee-length dress"')
+    if len(text) > MAX_PROMPT_CHARS:
+        raise ValueError(f"the prompt has {len(text)} characters; describe the garment in at most "
+                         f"{MAX_PROMPT_CHARS} (the text tower reads only the first 128 tokens)")
+    if not any(ch.isalpha() for ch in text):
+        raise ValueError(f"the prompt {text[:40]!r} has no letters; describe the garment in words")
+    return text
+
+
+def check_out(out, overwrite: bool = False) -> Path:
+    """``out`` as a Path, refused (FileExistsError) when it exists and is not an empty folder, unless
+    ``overwrite``; a file in the way is always refused."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} is a file; name a folder")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise FileExistsError(f"--out {out} already exists and is not empty; pass --overwrite or choose another folder")
+    return out
+
+
+class Text2Garment:
+    """A mapping with its embedder and latent model, checked to belong together (module docstring)."""
+
+    def __init__(self, mapping, embedder, space):
+        self.mapping = mapping.check(embedder, space)
+        self.embedder, self.space = embedder, space
+        from .mapping import latent_identity
+
+        self.latent_id = latent_identity(space)
+
+    @classmethod
+    def load(cls, mapping=None, embedder: str | None = None, embedder_weights=None, latent=None) -> "Text2Garment":
+        """Open the models: ``mapping`` a model file / run folder / None (the shipped one); ``embedder`` a backend
+        name (default: the one the mapping was trained with) and its ``embedder_weights``; ``latent`` a run folder,
+        a model file or "pretrained" (default: what the mapping was trained against, when it still exists)."""
+        from ..latent.space import LatentSpace
+        from .embedder import check_identity, load_embedder
+        from .mapping import check_latent, load_mapping
+
+        m = load_mapping(mapping)
+        what = m.name
+        if latent is None:
+            latent = m.latent.get("source") or "pretrained"
+            if latent != "pretrained" and not Path(latent).exists():
+                raise FileNotFoundError(f"{what} was trained against the latent model {latent}, which no longer "
+                                        "exists; pass --latent RUN")
+        space = LatentSpace.pretrained() if latent == "pretrained" else LatentSpace.load(latent)
+        check_latent(m.latent, space, what=what)            # cheap checks first: no embedder loaded in vain
+        name = embedder or m.embedder.get("name", "minilm-lit")
+        if embedder is not None:
+            check_identity(m.embedder, {**m.embedder, "name": name}, what=what)
+        kwargs = {}
+        if embedder_weights is not None:
+            kwargs["weights" if name == "minilm-lit" else "model_dir"] = embedder_weights
+        return cls(m, load_embedder(name, **kwargs), space)
+
+    # -- inputs -> latent -------------------------------------------------------------------------------------
+    def latent_from_text(self, prompt: str) -> np.ndarray:
+        """The latent (L,) of a prompt: its text embedding through ``MLP_map``."""
+        return self.mapping(self.embedder.embed_text([check_prompt(prompt)]))[0]
+
+    def latent_from_image(self, image) -> np.ndarray:
+        """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``."""
+        return self.mapping(self.embedder.embed_image([image]))[0]
+
+    def decode(self, z, resolution: int = 128):
+        """The open mesh (canonical metres) of latent ``z``; ValueError when the surface comes back empty."""
+        mesh = self.space.decode(z, resolution=int(resolution))
+        if len(mesh.faces) == 0:
+            raise ValueError("the decoded surface is empty (the UDF never gets close to 0): try another "
+                             "--resolution or prompt")
+        return mesh
+
+    def record(self, z, **extra) -> dict:
+        """What garment.json holds: the latent and the identities of the three models."""
+        from .. import __version__
+
+        return {"latent": [float(x) for x in np.asarray(z, np.float64)], "embedder": self.embedder.identity(),
+                "mapping": self.mapping.identity(), "latent_model": dict(self.latent_id),
+                "package_version": __version__, **extra}
+
+
+# ---------------------------------------------------------------------------------------------------- preview
+def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 160)) -> np.ndarray:
+    """A flat-shaded (size, size, 3) uint8 view of ``mesh`` on white, framed on the body (1.9 m window), with the
+    numpy rasteriser of the renders (no GL needed)."""
+    from .renders import render_maps
+
+    maps = render_maps(mesh, azimuth=azimuth, size=size, framing="body")
+    img = np.full((size, size, 3), 255, np.uint8)
+    if maps.mask.any():
+        n = maps.normals[maps.mask]
+        light = np.array([-0.4, 0.5, 0.77])
+        shade = 0.35 + 0.65 * np.abs(n @ (light / np.linalg.norm(light)))
+        img[maps.mask] = np.clip(np.asarray(colour, np.float64)[None] * shade[:, None] * 1.25, 0, 255).astype(np.uint8)
+    return img
+
+
+#: Body heights marked on the previews (faint lines), so that lengths read against the body.
+LANDMARKS = ("shoulder_y", "waist_y", "knee_y", "ankle_y")
+
+
+def preview_image(mesh, title: str, picture=None, size: int = 256) -> np.ndarray:
+    """front | side | back views (and the input ``picture`` first, when given) under a one-line title, with faint
+    lines at the shoulder, waist, knee and ankle heights of the canonical body."""
+    from PIL import Image, ImageDraw
+
+    from ..garments.frame import frame
+    from .renders import BODY_CENTRE, BODY_HALF
+
+    panels = []
+    if picture is not None:
+        from .images import square_resize, to_rgb
+
+        panels.append(square_resize(to_rgb(picture), size))
+    views = [shaded_view(mesh, az, size) for az in (0.0, 90.0, 180.0)]
+    fr, x0 = frame(), size * len(panels)
+    strip = Image.fromarray(np.concatenate(panels + views, axis=1))
+    draw = ImageDraw.Draw(strip)
+    for name in LANDMARKS:
+        row = (BODY_CENTRE[1] + BODY_HALF - getattr(fr, name)) * size / (2 * BODY_HALF)
+        for x in range(x0, strip.width, 6):
+            draw.line([(x, row), (x + 2, row)], fill=(200, 200, 215))
+        draw.text((x0 + 2, row - 11), name[:-2], fill=(170, 170, 190))
+    canvas = Image.new("RGB", (strip.width, strip.height + 20), (255, 255, 255))
+    canvas.paste(strip, (0, 20))
+    label = title if len(title) <= 110 else title[:107] + "..."
+    ImageDraw.Draw(canvas).text((4, 4), label.encode("ascii", "replace").decode(), fill=(0, 0, 0))
+    return np.asarray(canvas)
+
+
+# ----------------------------------------------------------------------------------------------------- output
+def write_outputs(out, mesh, record: dict, title: str, picture=None, overwrite: bool = False) -> Path:
+    """Write garment.obj, preview.png and garment.json into ``out`` all at once (module docstring)."""
+    out = check_out(out, overwrite)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out.name}-", dir=out.parent))
+    old = None
+    try:
+        fileio.write_obj(tmp / "garment.obj", mesh, header=f"wordrobe_lite garment, canonical metres: {title[:200]}"
+                         .encode("ascii", "replace").decode())
+        fileio.write_png(tmp / "preview.png", preview_image(mesh, title, picture))
+        fileio.write_json(tmp / "garment.json", {**record, "n_vertices": int(len(mesh.vertices)),
+                                                 "n_faces": int(len(mesh.faces)),
+                                                 "files": ["garment.obj", "preview.png", "garment.json"]})
+        os.chmod(tmp, 0o755)
+        if out.is_dir() and any(out.iterdir()):
+            old = Path(tempfile.mkdtemp(prefix=f".old-{out.name}-", dir=out.parent))
+            os.replace(out, old / out.name)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and (old / out.name).exists() and not out.exists():
+            os.replace(old / out.name, out)
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    return out

@@ -1,0 +1,305 @@
+"""Training ``MLP_map`` (``wordrobe train mapping``, notebook 03_text_to_garment).
+
+WordRobe §3.2 and §Implementation: AdamW, an L1 loss between the predicted and the encoder's latent, trained on
+the weak-supervision pairs (image embedding ψ of a textured render, latent φ of its garment; `wordrobe_lite.text.
+pairs`).  The loop follows `wordrobe_lite.text.lit`: a step's batch depends only on ``(seed, step)``, so a resumed
+run gives the weights of an uninterrupted one; checkpoints are written atomically.
+
+* **Inputs** by ``config.supervision``: "weak" (the paper) draws ``batch_size`` training garments and one render
+  embedding of each; "text" (beyond the paper) one caption embedding instead; "mixed" a caption for a
+  ``text_share`` of the batch and a render for the rest.  ``input_noise`` > 0 adds Gaussian noise to the unit
+  inputs and renormalises them.
+* **Targets** are the latents standardised by the training garments' mean and standard deviation (the network
+  un-standardises its output, `wordrobe_lite.text.mapping.MLPMap`).  Losses: "l1" (mean absolute error, the paper's
+  choice), "l2" (mean squared error) and "l1_cos" (L1 + ``cos_weight`` x (1 - cosine similarity)).
+* **Evaluation** (`evaluate`) on the held-out garments, in the latent model's own units: ``mse_image`` (every render
+  of every held-out garment: the paper's MSE test), ``mse_text`` (every caption of them: what inference feeds the
+  network), and ``mse_const`` (always predicting the training mean: the baseline a mapping must beat).
+
+``out`` receives, every ``checkpoint_every`` steps and at the end: ``checkpoint.pt`` (config, seed, step, network
+and optimizer state, history, identities of the embedder and the latent model, the pairs' key and, once finished,
+``result``), ``metrics.jsonl`` and ``loss_curve.png``.
+"""
+from __future__ import annotations
+
+import io
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import fileio
+from ..config import MappingConfig
+
+CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.jsonl"
+CURVE = "loss_curve.png"
+CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
+CKPT_VERSION = 1
+#: Config fields that may change on resume; every other field must match the checkpoint.
+RESUMABLE_FIELDS = ("steps", "checkpoint_every", "eval_every")
+
+
+def learning_rate(config: MappingConfig, step: int) -> float:
+    """Linear warm-up, then cosine from lr to lr * lr_final (the schedule of `wordrobe_lite.text.lit`)."""
+    from .lit import learning_rate as lit_rate
+
+    return lit_rate(config, step)
+
+
+def mapping_loss(pred, target, loss: str = "l1", cos_weight: float = 1.0):
+    """The training loss between standardised predictions and targets (B, L): "l1", "l2" or "l1_cos"."""
+    import torch.nn.functional as F
+
+    if loss == "l1":
+        return F.l1_loss(pred, target)
+    if loss == "l2":
+        return F.mse_loss(pred, target)
+    if loss == "l1_cos":
+        return F.l1_loss(pred, target) + cos_weight * (1.0 - F.cosine_similarity(pred, target, dim=-1)).mean()
+    raise ValueError(f"unknown mapping loss {loss!r}; choose l1, l2 or l1_cos")
+
+
+def sample_batch(train, config: MappingConfig, rng: np.random.Generator):
+    """(inputs (B, D) float32, garment indices (B,), text flags (B,)) of one step (module docstring)."""
+    g = rng.integers(len(train), size=int(config.batch_size))
+    if config.supervision == "weak":
+        use_text = np.zeros(len(g), bool)
+    elif config.supervision == "text":
+        use_text = np.ones(len(g), bool)
+    else:
+        use_text = rng.random(len(g)) < float(config.text_share)
+    v = rng.integers(train.psi.shape[1], size=len(g))
+    c = rng.integers(train.text.shape[1], size=len(g))
+    x = np.where(use_text[:, None], train.text[g, c], train.psi[g, v]).astype(np.float32)
+    if config.input_noise > 0:
+        x = x + float(config.input_noise) * rng.standard_normal(x.shape).astype(np.float32)
+        x /= np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-8)
+    return x, g, use_text
+
+
+def evaluate(net, held_out, train_mean) -> dict:
+    """MSEs on the held-out garments in latent units (module docstring) and their counts."""
+    import torch
+
+    if len(held_out) == 0:
+        return {"n_garments": 0, "mse_image": None, "mse_text": None, "mse_const": None}
+    G, V, D = held_out.psi.shape
+    C = held_out.text.shape[1]
+    was = net.training
+    net.eval()
+    with torch.no_grad():
+        zi = net(torch.from_numpy(held_out.psi.reshape(G * V, D))).numpy().reshape(G, V, -1)
+        zt = net(torch.from_numpy(held_out.text.reshape(G * C, D))).numpy().reshape(G, C, -1)
+    net.train(was)
+    phi = held_out.phi.astype(np.float64)
+    return {"n_garments": int(G), "n_renders": int(G * V), "n_captions": int(G * C),
+            "mse_image": float(((zi - phi[:, None]) ** 2).mean()),
+            "mse_text": float(((zt - phi[:, None]) ** 2).mean()),
+            "mse_const": float(((phi - np.asarray(train_mean, np.float64)) ** 2).mean())}
+
+
+def read_checkpoint(path) -> dict:
+    """Load a mapping training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
+    import torch
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / CHECKPOINT
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found; train a mapping first (`wordrobe train mapping --out RUN`)")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"{path} is not a readable mapping checkpoint ({exc}); delete it and retrain") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
+        raise ValueError(f"{path} is not a wordrobe_lite mapping checkpoint")
+    if ckpt.get("version") != CKPT_VERSION:
+        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}; this wordrobe_lite reads {CKPT_VERSION}")
+    return ckpt
+
+
+def _save(out: Path, state: dict) -> None:
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
+    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in state["history"])
+    fileio.atomic_write_bytes(out / METRICS, lines.encode("utf-8"))
+    plot_curve(state["history"], out / CURVE)
+
+
+def plot_curve(history: list[dict], path) -> Path:
+    """Training loss per step and the held-out MSEs at each evaluation, as a PNG (atomically)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    steps = [r for r in history if r.get("event") == "step"]
+    evals = [r for r in history if r.get("event") == "eval" and r.get("mse_image") is not None]
+    fig = Figure(figsize=(7, 3.2), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot([r["step"] for r in steps], [r["loss"] for r in steps], linewidth=0.8, label="training loss")
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss (standardised latents)")
+    if evals:
+        ax2 = ax.twinx()
+        x = [r["step"] for r in evals]
+        ax2.plot(x, [r["mse_image"] for r in evals], "o-", color="tab:orange", label="held-out MSE (renders)")
+        ax2.plot(x, [r["mse_text"] for r in evals], "s--", color="tab:green", label="held-out MSE (captions)")
+        ax2.axhline(evals[-1]["mse_const"], color="grey", linewidth=0.8, linestyle=":", label="mean-latent MSE")
+        ax2.set_ylabel("MSE (latent units)")
+        ax2.legend(fontsize=7, loc="upper right")
+    ax.set_title("MLP_map training")
+    ax.legend(fontsize=7, loc="upper center")
+    fig.subplots_adjust(left=0.1, right=0.88, bottom=0.15, top=0.9)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return fileio.atomic_write_bytes(path, buf.getvalue())
+
+
+def _mismatch(saved: dict, config: MappingConfig) -> list[str]:
+    now = config.to_dict()
+    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
+            if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
+
+
+def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0, resume: bool = False,
+                  progress: bool = True, callbacks=()) -> Path:
+    """Train ``MLP_map`` on ``pairs`` (`wordrobe_lite.text.pairs.Pairs`) into the run folder ``out``.
+
+    ``resume=True`` continues the run in ``out`` from its last checkpoint (``steps`` may be raised); the pairs
+    (their key and identities) and every other config field must be the same.  ``callbacks``: functions
+    ``f(step, record)`` called after every step.  Returns the checkpoint path.
+    """
+    import torch
+    from tqdm.auto import tqdm
+
+    from .mapping import build_network
+
+    config = config or MappingConfig.default()
+    out = Path(out)
+    train, held = pairs.train(), pairs.held_out()
+    if len(train) < 2:
+        raise ValueError(f"the mapping needs at least 2 training garments, the pairs have {len(train)}")
+    pairs_info = {"key": pairs.info.get("key"), "settings": pairs.info.get("settings"),
+                  "n_train": len(train), "n_test": len(held)}
+    state = None
+    if (out / CHECKPOINT).is_file():
+        if not resume:
+            raise FileExistsError(f"{out} already holds a mapping run; pass --resume (resume=True) to continue it, "
+                                  "or choose another --out folder")
+        state = read_checkpoint(out)
+        bad = _mismatch(state["config"], config)
+        if bad:
+            raise ValueError(f"cannot resume {out}: its config differs ({'; '.join(bad)})")
+        if int(state["seed"]) != int(seed):
+            raise ValueError(f"cannot resume {out}: it was trained with seed {state['seed']}, not {seed}")
+        if state.get("pairs") != pairs_info or state["latent"]["digest"] != pairs.info["latent"]["digest"] \
+                or state["embedder"] != pairs.info["embedder"]:
+            raise ValueError(f"cannot resume {out}: it was trained on other pairs (another embedder, latent model "
+                             "or render settings)")
+    elif resume:
+        raise FileNotFoundError(f"nothing to resume: {out / CHECKPOINT} does not exist; drop --resume")
+    out.mkdir(parents=True, exist_ok=True)
+
+    mean = train.phi.astype(np.float64).mean(0)
+    std = np.maximum(train.phi.astype(np.float64).std(0), 1e-6)
+    torch.manual_seed(int(seed))
+    net = build_network(config, pairs.psi.shape[-1], pairs.phi.shape[-1], mean, std)
+    decay = [p for p in net.parameters() if p.ndim >= 2]
+    other = [p for p in net.parameters() if p.ndim < 2]
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": config.weight_decay},
+                             {"params": other, "weight_decay": 0.0}], lr=config.lr)
+    history, start, train_s = [], 0, 0.0
+    if state is not None:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        history, start, train_s = list(state["history"]), int(state["step"]), float(state.get("train_s", 0.0))
+        if start >= config.steps and state.get("result") is not None:
+            return out / CHECKPOINT
+    targets = torch.from_numpy(((train.phi - mean) / std).astype(np.float32))
+
+    def snapshot(step, result=None):
+        return {"format": CKPT_FORMAT, "version": CKPT_VERSION, "config": config.to_dict(), "seed": int(seed),
+                "step": int(step), "model": {k: v.detach().clone() for k, v in net.state_dict().items()},
+                "optimizer": opt.state_dict(), "history": history, "train_s": float(train_s),
+                "embedder": dict(pairs.info["embedder"]), "latent": dict(pairs.info["latent"]), "pairs": pairs_info,
+                "in_dim": int(pairs.psi.shape[-1]), "latent_dim": int(pairs.phi.shape[-1]), "result": result}
+
+    net.train()
+    bar = tqdm(range(start, config.steps), initial=start, total=config.steps, desc="MLP_map", unit="step",
+               disable=not progress)
+    for step in bar:
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([int(seed), 0x3AF, step])
+        for g in opt.param_groups:
+            g["lr"] = learning_rate(config, step)
+        x, gi, _ = sample_batch(train, config, rng)
+        loss = mapping_loss(net.standardised(torch.from_numpy(x)), targets[gi], config.loss, config.cos_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        train_s += time.perf_counter() - t0
+        rec = {"event": "step", "step": step + 1, "loss": float(loss.detach()), "lr": opt.param_groups[0]["lr"]}
+        history.append(rec)
+        if (step + 1) % config.eval_every == 0 or step + 1 == config.steps:
+            history.append({"event": "eval", "step": step + 1, **evaluate(net, held, mean)})
+            bar.set_postfix(loss=f"{rec['loss']:.3f}", mse=f"{history[-1]['mse_image'] or 0:.4f}")
+        if (step + 1) % config.checkpoint_every == 0 and step + 1 < config.steps:
+            _save(out, snapshot(step + 1))
+        for cb in callbacks:
+            cb(step + 1, rec)
+    bar.close()
+    result = evaluate(net, held, mean)
+    result.update(steps=int(config.steps), train_s=round(train_s, 2), supervision=config.supervision,
+                  loss=config.loss, seed=int(seed))
+    _save(out, snapshot(config.steps, result))
+    return out / CHECKPOINT
+
+
+def open_models(latent="pretrained", embedder: str = "minilm-lit", embedder_weights=None):
+    """(LatentSpace, Embedder) by the names ``wordrobe train mapping`` takes."""
+    from ..latent.space import LatentSpace
+    from .embedder import load_embedder
+
+    space = LatentSpace.pretrained() if latent in (None, "pretrained") else LatentSpace.load(latent)
+    kwargs = {}
+    if embedder_weights is not None:
+        kwargs["weights" if embedder == "minilm-lit" else "model_dir"] = embedder_weights
+    return space, load_embedder(embedder, **kwargs)
+
+
+def train_from_models(out, latent="pretrained", embedder: str = "minilm-lit", embedder_weights=None,
+                      config: MappingConfig | None = None, seed: int = 0, data_dir=None, pairs_dir=None,
+                      resume: bool = False, progress: bool = True, callbacks=()) -> Path:
+    """What ``wordrobe train mapping`` runs: open the models, build (or reuse) the pairs, train.
+
+    ``pairs_dir`` defaults to `wordrobe_lite.text.pairs.default_pairs_dir` (shared by runs with the same render
+    settings, so that retraining against a new latent model re-encodes cached renders instead of re-rendering).
+    """
+    from .pairs import build_pairs, default_pairs_dir
+
+    config = config or MappingConfig.default()
+    space, emb = open_models(latent, embedder, embedder_weights)
+    pairs_dir = Path(pairs_dir) if pairs_dir else default_pairs_dir(config, seed, data_dir)
+    pairs = build_pairs(pairs_dir, config, seed, emb, space, data_dir=data_dir, progress=progress)
+    return train_mapping(out, pairs, config, seed=seed, resume=resume, progress=progress, callbacks=callbacks)
+
+
+def pairs_for_mapping(mapping, embedder, space, pairs_dir=None, progress: bool = False):
+    """The pairs a `wordrobe_lite.text.mapping.Mapping` was trained on (rebuilt from its recorded render settings;
+    cached renders are reused), embedded with ``embedder`` and encoded by ``space``."""
+    from .pairs import build_pairs, default_pairs_dir
+
+    settings = dict((mapping.info.get("pairs") or {}).get("settings") or {})
+    if not settings:
+        raise ValueError(f"{mapping.source} records no pairs settings; it was not trained by `wordrobe train mapping`")
+    source = settings.get("source")
+    data_dir = source["dataset"] if isinstance(source, dict) else None
+    seed = int(settings["seed"])
+    config = mapping.config
+    pairs_dir = Path(pairs_dir) if pairs_dir else default_pairs_dir(config, seed, data_dir)
+    return build_pairs(pairs_dir, config, seed, embedder, space, data_dir=data_dir, progress=progress)
