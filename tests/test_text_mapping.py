@@ -417,3 +417,15 @@ def test_prompt_suite_paraphrases_are_not_training_captions_and_scores_have_chan
     assert 0 <= res["attributes"]["params"] <= 1
     md = results_markdown({"weak": res})
     assert "| chance |" in md and "a pair of slacks" in md
+
+
+def test_the_shipped_mapping_belongs_to_the_shipped_latent_model_and_embedder(models):
+    """Fails after the latent model (or the embedder) is replaced until `bash experiments/train_mapping.sh` has
+    re-derived wordrobe_lite/assets/mapping_default.pt: users would otherwise get the refusal below."""
+    space, emb = models
+    if not mapping.DEFAULT_ASSET.is_file():
+        pytest.fail(f"{mapping.DEFAULT_ASSET} is missing: make it with `{mapping.SHIP_COMMAND}`")
+    m = load_mapping(None, embedder=emb, space=space)
+    r = m.info["result"]
+    assert m.config.supervision == "weak" and m.config.loss == "l1"
+    assert r["mse_image"] < 0.8 * r["mse_const"] and r["mse_text"] < 0.8 * r["mse_const"]

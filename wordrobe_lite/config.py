@@ -2,7 +2,7 @@
 
 * `DataConfig` (dataset and UDF ground truth, notebook 00), `LatentConfig` (latent space and its training,
   notebook 01), `TextureConfig` (texturing, notebook 04), `EmbedderConfig` (the embedded text/image embedder,
-  notebook 03).
+  notebook 03), `MappingConfig` (the embedding -> latent mapping MLP_map, notebook 03).
 * Every config has the presets `PRESETS`: ``tiny()`` (CI and ``WORDROBE_FAST=1``: seconds), ``default()`` (a
   laptop CPU) and ``paper()`` (the paper's sizes, for a GPU); a config may add named extras (``EXTRA_PRESETS``,
   e.g. ``LatentConfig.ablation()``).  ``Cls.preset(name)`` knows all of them, ``Cls.preset_names()`` lists them.
