@@ -103,7 +103,9 @@ def main():
     for text in args.variant or ["base="]:
         name, sets = parse_variant(text)
         cfg = dataclasses.replace(base, epochs_fine=0, **sets)
-        n_train = len(TrainSet(args.data, dataclasses.replace(cfg, hard_negatives=0), stages=("coarse",)))
+        stored = TrainSet(args.data, dataclasses.replace(cfg, hard_negatives=0), stages=("coarse",))
+        n_train, floor = len(stored), entropy_floor(stored)
+        del stored  # training loads its own copy
         steps_per_epoch = -(-n_train // cfg.batch_size)
         cfg = dataclasses.replace(cfg, epochs_coarse=max(1, args.steps // steps_per_epoch))
         run = args.out / name
@@ -117,7 +119,6 @@ def main():
         wall = time.perf_counter() - t0
         steps = [r for r in rows if r["event"] == "step"]
         tail = steps[-max(1, len(steps) // 4):]
-        floor = entropy_floor(TrainSet(args.data, dataclasses.replace(cfg, hard_negatives=0), stages=("coarse",)))
         dist = float(np.mean([r["dist"] for r in tail]))
         rec = {"variant": name, "sets": sets, "steps": len(steps), "dist": round(dist, 4), "floor": round(floor, 4),
                "excess": round(dist - floor, 4), "grad": round(float(np.mean([r["grad"] for r in tail])), 4),

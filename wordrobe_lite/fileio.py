@@ -143,3 +143,41 @@ def read_obj(path: str | os.PathLike):
     from .geometry.mesh import load_mesh
 
     return load_mesh(path, merge_seams=False)
+
+
+def read_run_checkpoint(path, fmt: str, version: int, what: str, train_command: str) -> dict:
+    """Load a training run's ``checkpoint.pt`` (``path``: the run folder or the file), checking its ``format`` and
+    ``version``; errors name ``what`` the run is (e.g. "mapping") and the ``train_command`` that makes one."""
+    import torch
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found; train one first (`{train_command}`)")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"{path} is not a readable {what} checkpoint ({exc}); delete it and retrain") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != fmt:
+        raise ValueError(f"{path} is not a wordrobe_lite {what} checkpoint")
+    if ckpt.get("version") != version:
+        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}; this wordrobe_lite reads {version}")
+    return ckpt
+
+
+def save_run(out, state: dict, plot=None) -> None:
+    """Write a training run atomically: ``checkpoint.pt`` (``state``), ``metrics.jsonl`` (``state["history"]``, one
+    JSON record a line) and, with ``plot(history, path)``, ``loss_curve.png``."""
+    import io
+
+    import torch
+
+    out = Path(out)
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_write_bytes(out / "checkpoint.pt", buf.getvalue())
+    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in state["history"])
+    atomic_write_bytes(out / "metrics.jsonl", lines.encode("utf-8"))
+    if plot is not None:
+        plot(state["history"], out / "loss_curve.png")

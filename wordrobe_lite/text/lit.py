@@ -26,7 +26,6 @@ training pool), ``metrics.jsonl`` and ``loss_curve.png``.
 from __future__ import annotations
 
 import io
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -38,8 +37,6 @@ from .. import fileio
 from ..config import EmbedderConfig
 
 CHECKPOINT = "checkpoint.pt"
-METRICS = "metrics.jsonl"
-CURVE = "loss_curve.png"
 CKPT_FORMAT = "wordrobe_lite.embedder_checkpoint"
 CKPT_VERSION = 1
 POOL_FORMAT = "wordrobe_lite.embedder_pool"
@@ -275,34 +272,12 @@ def modality_means(tower, pool: Pool, batch_size: int = 256) -> dict:
 
 
 def read_checkpoint(path) -> dict:
-    """Load an embedder training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    import torch
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found; train an embedder first (`wordrobe train embedder --out RUN`)")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable embedder checkpoint ({exc}); delete it and retrain") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
-        raise ValueError(f"{path} is not a wordrobe_lite embedder checkpoint")
-    if ckpt.get("version") != CKPT_VERSION:
-        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}; this wordrobe_lite reads {CKPT_VERSION}")
-    return ckpt
+    """Load a embedder training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
+    return fileio.read_run_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "embedder", "wordrobe train embedder --out RUN")
 
 
 def _save(out: Path, state: dict) -> None:
-    import torch
-
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
-    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in state["history"])
-    fileio.atomic_write_bytes(out / METRICS, lines.encode("utf-8"))
-    plot_curve(state["history"], out / CURVE)
+    fileio.save_run(out, state, plot_curve)
 
 
 def plot_curve(history: list[dict], path) -> Path:

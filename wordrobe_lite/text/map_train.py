@@ -23,7 +23,6 @@ and optimizer state, history, identities of the embedder and the latent model, t
 from __future__ import annotations
 
 import io
-import json
 import time
 from pathlib import Path
 
@@ -33,8 +32,6 @@ from .. import fileio
 from ..config import MappingConfig
 
 CHECKPOINT = "checkpoint.pt"
-METRICS = "metrics.jsonl"
-CURVE = "loss_curve.png"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
 CKPT_VERSION = 1
 #: Config fields that may change on resume; every other field must match the checkpoint.
@@ -102,33 +99,11 @@ def evaluate(net, held_out, train_mean) -> dict:
 
 def read_checkpoint(path) -> dict:
     """Load a mapping training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    import torch
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found; train a mapping first (`wordrobe train mapping --out RUN`)")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable mapping checkpoint ({exc}); delete it and retrain") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
-        raise ValueError(f"{path} is not a wordrobe_lite mapping checkpoint")
-    if ckpt.get("version") != CKPT_VERSION:
-        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}; this wordrobe_lite reads {CKPT_VERSION}")
-    return ckpt
+    return fileio.read_run_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "mapping", "wordrobe train mapping --out RUN")
 
 
 def _save(out: Path, state: dict) -> None:
-    import torch
-
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
-    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in state["history"])
-    fileio.atomic_write_bytes(out / METRICS, lines.encode("utf-8"))
-    plot_curve(state["history"], out / CURVE)
+    fileio.save_run(out, state, plot_curve)
 
 
 def plot_curve(history: list[dict], path) -> Path:
