@@ -129,3 +129,35 @@ def pretrained_space():
     from wordrobe_lite.latent import LatentSpace
 
     return LatentSpace.pretrained()
+
+
+def _tiny_clip(folder):
+    """A randomly initialised CLIP (hidden 32, 2 layers, 4 heads, image 64, patch 16) with a byte-level BPE
+    tokenizer, saved with save_pretrained: the real loading path on a model the test builds."""
+    import torch
+    from transformers import CLIPConfig, CLIPModel, CLIPTokenizer
+    from transformers.convert_slow_tokenizer import bytes_to_unicode
+
+    vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}
+    for ch in bytes_to_unicode().values():
+        vocab[ch] = len(vocab)
+        vocab[ch + "</w>"] = len(vocab)
+    merges = [("r", "e"), ("re", "d</w>"), ("d", "r")]
+    for a, b in merges:
+        vocab[a + b] = len(vocab)
+    tok = CLIPTokenizer(vocab=vocab, merges=merges, model_max_length=77)
+    small = dict(hidden_size=32, num_hidden_layers=2, num_attention_heads=4, intermediate_size=37)
+    cfg = CLIPConfig(text_config=dict(small, vocab_size=len(vocab), max_position_embeddings=77, bos_token_id=0,
+                                      eos_token_id=1, pad_token_id=1),
+                     vision_config=dict(small, image_size=64, patch_size=16), projection_dim=32)
+    torch.manual_seed(0)
+    CLIPModel(cfg).save_pretrained(folder)
+    tok.save_pretrained(folder)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_clip(tmp_path_factory):
+    """A folder holding a tiny randomly initialised CLIP (`_tiny_clip`); skips without transformers."""
+    pytest.importorskip("transformers")
+    return _tiny_clip(tmp_path_factory.mktemp("tiny_clip") / "clip")

@@ -394,3 +394,20 @@ def test_real_tshirt_sleeves_without_cracks(real_garments_dir):
     assert _n_components(mesh) == 1
     assert abs(mesh.area / gt.area - 1) < 0.02
     assert info.evaluated_fraction < 0.3
+
+
+def test_drop_small_parts_removes_scraps_relative_to_the_largest_part():
+    """A decoded garment keeps its big pieces and loses scraps under the share of the largest piece's area."""
+    import trimesh
+
+    from wordrobe_lite.geometry.topology import drop_small_parts, n_components
+
+    big = trimesh.creation.box(extents=(1.0, 1.0, 1.0))                      # area 6
+    scrap = trimesh.creation.box(extents=(0.2, 0.2, 0.2)).apply_translation((3, 0, 0))   # area 0.24 = 4 %
+    half = trimesh.creation.box(extents=(0.8, 0.8, 0.8)).apply_translation((-3, 0, 0))   # area 3.84 = 64 %
+    mesh = trimesh.util.concatenate([big, scrap, half])
+    kept = drop_small_parts(mesh, 0.05)
+    assert n_components(kept) == 2 and abs(kept.area - 6 - 3.84) < 1e-9
+    assert n_components(drop_small_parts(mesh, 0.03)) == 3 and n_components(drop_small_parts(mesh, 0.0)) == 3
+    assert n_components(drop_small_parts(mesh, 0.7)) == 1
+    assert len(mesh.faces) == 36                                              # the input is unchanged

@@ -194,9 +194,10 @@ def test_latent_config_presets():
     assert (paper.decoder_blocks, paper.decoder_width, paper.k, paper.latent_dim) == (5, 512, 20, 32)
     assert (paper.epochs_coarse, paper.epochs_fine) == (20, 10)
     assert (paper.lambda_dist, paper.lambda_grad, paper.lambda_latent) == (1.0, 0.3, 0.2)  # WordRobe's weights
-    # the CPU default: grid decoder, hard negatives, a lighter unbiased L_latent (results/latent_diagnosis.md)
+    # the CPU default: grid decoder, hard negatives, L_latent over a queue of earlier codes (results/latent_diagnosis.md)
     assert (default.decoder, tiny.decoder, paper.decoder) == ("grid", "grid", "cbn")
-    assert (default.lambda_latent, default.latent_estimator) == (0.005, "unbiased") and default.hard_negatives > 0
+    assert (default.lambda_latent, default.latent_queue) == (0.05, 248) and default.hard_negatives > 0
+    assert (tiny.latent_queue, paper.latent_queue, paper.latent_consistency) == (0, 0, 0.0)   # the paper's term
     assert PositionalEncoding(default.n_freqs).out_dim == 63
     with pytest.raises(ValueError, match="tiny, default, paper"):
         LatentConfig.preset("huge")

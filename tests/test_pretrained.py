@@ -128,10 +128,10 @@ def test_pretrained_has_no_ghost_parts(fresh):
         assert int((area > 0.01 * area.sum()).sum()) == 1, (cat, sorted(area / area.sum())[-3:])
 
 
-#: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant,
-#: about 1.5x the committed evaluation of the shipped model (results/latent_default_real.json: 0.0162, with the
-#: mean garment at 0.024 and the cylinder at 0.040; `python experiments/evaluate_real.py`).
-REAL_CD_CEILING = 0.025
+#: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant, about
+#: 2x the committed evaluation of the session-6 shipped model (0.0053) and a quarter of a constant open cylinder's
+#: (0.040; the session-5 model measured 0.0162 and fails it; `python experiments/evaluate_real.py`).
+REAL_CD_CEILING = 0.010
 
 
 def test_pretrained_reconstructs_real_garments_recognisably(pretrained_space, real_garments_dir):

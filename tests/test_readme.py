@@ -23,8 +23,10 @@ def test_ci_runs_the_readme_test_command():
 def test_main_job_subcommands_parse():
     main_job = _readme_commands()[0]
     parser = cli.build_parser()
+    import shlex
+
     for part in main_job.split("&&"):
-        words = part.split()
+        words = shlex.split(part)
         while words and "=" in words[0]:       # leading VAR=value assignments
             words = words[1:]
         if words and words[0] == "wordrobe":

@@ -167,31 +167,7 @@ def test_exported_model_file_is_small_and_loads_the_same(tiny_run, tiny_embedder
     assert float(emb.embed_image(img)[0] @ tiny_embedder.embed_image(img)[0]) > 0.999
 
 
-def _tiny_clip(folder):
-    """A randomly initialised CLIP (hidden 32, 2 layers, 4 heads, image 64, patch 16) with a byte-level BPE
-    tokenizer, saved with save_pretrained: the real loading path on a model the test builds."""
-    from transformers import CLIPConfig, CLIPModel, CLIPTokenizer
-    from transformers.convert_slow_tokenizer import bytes_to_unicode
-
-    vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}
-    for ch in bytes_to_unicode().values():
-        vocab[ch] = len(vocab)
-        vocab[ch + "</w>"] = len(vocab)
-    merges = [("r", "e"), ("re", "d</w>"), ("d", "r")]
-    for a, b in merges:
-        vocab[a + b] = len(vocab)
-    tok = CLIPTokenizer(vocab=vocab, merges=merges, model_max_length=77)
-    small = dict(hidden_size=32, num_hidden_layers=2, num_attention_heads=4, intermediate_size=37)
-    cfg = CLIPConfig(text_config=dict(small, vocab_size=len(vocab), max_position_embeddings=77, bos_token_id=0,
-                                      eos_token_id=1, pad_token_id=1),
-                     vision_config=dict(small, image_size=64, patch_size=16), projection_dim=32)
-    torch.manual_seed(0)
-    CLIPModel(cfg).save_pretrained(folder)
-    tok.save_pretrained(folder)
-    return folder
-
-
-def test_clip_backend_loads_offline_and_embeds(tmp_path, monkeypatch):
+def test_clip_backend_loads_offline_and_embeds(tiny_clip, tmp_path, monkeypatch):
     pytest.importorskip("transformers")
     from wordrobe_lite.text.clip import ENV_CLIP_MODEL, ClipWeightsNotFound
 
@@ -203,7 +179,7 @@ def test_clip_backend_loads_offline_and_embeds(tmp_path, monkeypatch):
     assert ENV_CLIP_MODEL in str(info.value)
     with pytest.raises(ClipWeightsNotFound, match="no config.json"):
         load_embedder("clip", model_dir=tmp_path)
-    folder = _tiny_clip(tmp_path / "clip")
+    folder = tiny_clip
     monkeypatch.setenv(ENV_CLIP_MODEL, str(folder))
     emb = load_embedder("clip")
     texts = ["a red dress", "red", "a dress with a very long description " * 20]     # truncated at 77 tokens

@@ -288,8 +288,11 @@ def test_text2garment_writes_obj_preview_and_json(small, tmp_path, capsys):
     out = tmp_path / "dress"
     assert main(["text2garment", "a knee-length skirt", "--mapping", str(asset), "--out", str(out),
                  "--resolution", "32"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["garment.json", "garment.obj", "preview.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["garment.json", "garment.obj", "latent.npz", "preview.png"]
     rec = json.loads((out / "garment.json").read_text())
+    with np.load(out / "latent.npz") as z:                 # what `wordrobe edit` continues from
+        assert np.allclose(z["latent"], rec["latent"]) and z["psi"].shape == (384,)
+        assert abs(float(np.linalg.norm(z["psi"])) - 1.0) < 1e-5
     assert rec["prompt"] == "a knee-length skirt" and len(rec["latent"]) == 32
     assert rec["embedder"]["name"] == "minilm-lit" and rec["mapping"]["latent"] == rec["latent_model"]
     assert len(read_obj(out / "garment.obj").faces) == rec["n_faces"] > 0
@@ -335,6 +338,107 @@ def test_image2garment_takes_a_render_and_refuses_bad_images(small, tmp_path, ca
         assert message in capsys.readouterr().err
         assert not bad_out.exists()
     assert _leftovers(tmp_path) == []
+
+
+def test_edit_changes_only_the_top_k_dimensions_by_the_amount(small, models):
+    """WordRobe §3.4: psi_edit = w psi + (1 - w) psi_feature; only the k most-changed dimensions move, by ``amount``
+    of the difference to MLP_map(psi_edit); w = 1 keeps the garment's own embedding."""
+    from wordrobe_lite.text.edit import edit_latent
+    from wordrobe_lite.text.garment import Text2Garment
+    from wordrobe_lite.text.mapping import load_mapping
+
+    space, emb = models
+    t2g = Text2Garment(load_mapping(small[2]), emb, space)
+    psi = t2g.embed_prompt("a knee-length skirt")
+    z = t2g.mapping(psi[None])[0]
+    e = edit_latent(t2g, z, psi, "ankle-length", w=0.5, k=5)
+    changed = np.flatnonzero(~np.isclose(e.z, z))
+    assert set(changed) <= set(e.dims.tolist()) and len(e.dims) == 5
+    assert np.allclose(e.z[e.dims], e.z_mod[e.dims])                       # amount 1: all the way
+    mix = 0.5 * psi + 0.5 * np.asarray(t2g.embedder.embed_text(["ankle-length"]), np.float64)[0]
+    assert np.allclose(e.psi_edit, mix / np.linalg.norm(mix), atol=1e-6)
+    assert np.allclose(e.z_mod, t2g.mapping(e.psi_edit[None])[0])
+    # the k dimensions are those where the target differs most
+    others = np.setdiff1d(np.arange(32), e.dims)
+    assert np.abs(e.z_mod - z)[e.dims].min() >= np.abs(e.z_mod - z)[others].max()
+    half = edit_latent(t2g, z, psi, "ankle-length", w=0.5, k=5, amount=0.5)
+    assert np.allclose(half.z[e.dims], 0.5 * (z + e.z_mod)[e.dims])
+    same = edit_latent(t2g, z, psi, "ankle-length", w=1.0, k=32)
+    assert np.allclose(same.psi_edit, psi / np.linalg.norm(psi)) and np.allclose(same.z, t2g.mapping(psi[None])[0])
+    for kwargs, message in (({"w": 1.5}, "w must be"), ({"k": 0}, "k must be"), ({"k": 33}, "k must be"),
+                            ({"amount": float("nan")}, "amount")):
+        with pytest.raises(ValueError, match=message):
+            edit_latent(t2g, z, psi, "longer", **kwargs)
+    with pytest.raises(ValueError, match="empty"):
+        edit_latent(t2g, z, psi, "   ")
+    with pytest.raises(ValueError, match="another embedder"):
+        edit_latent(t2g, z, psi[:100], "longer")
+
+
+def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small, tmp_path, capsys):
+    from wordrobe_lite.garments import generate
+
+    asset = str(small[2])
+    src = tmp_path / "skirt"
+    assert main(["text2garment", "a knee-length skirt", "--mapping", asset, "--out", str(src), "--resolution", "24"]) == 0
+    out = tmp_path / "longer"
+    assert main(["edit", str(src), "ankle-length", "--mapping", asset, "--out", str(out), "--k", "4",
+                 "--resolution", "24"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["garment.json", "garment.obj", "latent.npz", "preview.png"]
+    rec = json.loads((out / "garment.json").read_text())
+    before = np.array(json.loads((src / "garment.json").read_text())["latent"])
+    assert rec["kind"] == "edit" and rec["edit"]["feature_prompt"] == "ankle-length" and rec["edit"]["k"] == 4
+    assert np.allclose(rec["source_latent"], before)
+    assert np.count_nonzero(~np.isclose(np.array(rec["latent"]), before)) <= 4
+    # a mesh in: encoded, and rendered for its embedding
+    import trimesh
+
+    g = generate("tee", 5)
+    trimesh.Trimesh(g.mesh.vertices, g.mesh.faces, process=False).export(tmp_path / "tee.obj")
+    assert main(["edit", str(tmp_path / "tee.obj"), "sleeveless", "--mapping", asset, "--out", str(tmp_path / "t2"),
+                 "--resolution", "24"]) == 0
+    np.savez(tmp_path / "nolatent.npz", z=np.zeros(32))
+    np.savez(tmp_path / "short.npz", latent=np.zeros(8))
+    capsys.readouterr()
+    for args, message in (([str(src), "   "], "empty"), ([str(src), "longer", "--k", "0"], "k must be"),
+                          ([str(src), "longer", "--w", "2"], "w must be"), ([str(tmp_path / "none.npz"), "longer"],
+                                                                             "does not exist"),
+                          ([str(tmp_path / "nolatent.npz"), "longer"], "no 'latent'"),
+                          ([str(tmp_path / "short.npz"), "longer"], "8-d latent")):
+        bad = tmp_path / "bad"
+        assert main(["edit", *args, "--mapping", asset, "--out", str(bad), "--resolution", "16"]) == 2, args
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, (args, err)
+        assert not bad.exists()
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_mapping_on_the_clip_backend_trains_and_generates_end_to_end(tiny_clip, models, tmp_path, capsys,
+                                                                     monkeypatch):
+    """The real-backend path: pairs embedded by a (tiny, random) transformers CLIP, a mapping trained on them, and
+    text2garment with it; the minilm-lit embedder is refused for this mapping."""
+    from wordrobe_lite.text.clip import ENV_CLIP_MODEL
+
+    monkeypatch.setenv(ENV_CLIP_MODEL, str(tiny_clip))
+    cfg = dataclasses.replace(SMALL, categories=("skirt_4_panels", "tee"), garments_per_category=2, steps=20)
+    run = tmp_path / "clip_run"
+    space, _ = models
+    from wordrobe_lite.text.embedder import load_embedder
+
+    emb = load_embedder("clip")
+    p = pairs_mod.build_pairs(tmp_path / "pairs", cfg, 0, emb, space)
+    assert p.psi.shape[-1] == 32                                   # CLIP's projection size, not MiniLM's 384
+    map_train.train_mapping(run, p, cfg, seed=0, progress=False)
+    asset = export_asset(run, tmp_path / "clip_map.pt")
+    out = tmp_path / "clip_garment"
+    assert main(["text2garment", "a knee-length skirt", "--mapping", str(asset), "--out", str(out),
+                 "--resolution", "16"]) == 0
+    rec = json.loads((out / "garment.json").read_text())
+    assert rec["embedder"]["name"] == "clip" and rec["mapping"]["embedder"]["dim"] == 32
+    capsys.readouterr()
+    assert main(["text2garment", "a skirt", "--mapping", str(asset), "--embedder", "minilm-lit",
+                 "--out", str(tmp_path / "refused"), "--resolution", "16"]) == 2
+    assert "clip" in capsys.readouterr().err and not (tmp_path / "refused").exists()
 
 
 def test_cli_refuses_a_mapping_of_another_latent_model_or_embedder(small, tmp_path, capsys, monkeypatch):

@@ -155,8 +155,8 @@ def test_interrupted_run_resumes_exactly(data_dir, tmp_path):
     """2 epochs straight == 1 epoch, a crash in epoch 2, and resume (weights and metrics byte for byte)."""
     from wordrobe_lite.latent.train import train_latent
 
-    # with L_latent's queue of earlier codes, which the checkpoint must carry too
-    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, latent_queue=6)
+    # with L_latent's queue of earlier codes, which the checkpoint must carry too, and L_consist's second point sets
+    cfg = dataclasses.replace(TINY, epochs_coarse=2, epochs_fine=1, latent_queue=6, latent_consistency=0.2)
     straight = _state(train_latent(data_dir, tmp_path / "a", cfg, seed=3, progress=False))
 
     def crash(ev):
@@ -275,6 +275,33 @@ def test_learning_rate_schedule_is_a_pure_function_of_the_step():
         (dataclasses.replace(cfg, lr_final=2.0))
     with pytest.raises(ValueError, match="bn_calibration_every"):
         (dataclasses.replace(cfg, bn_calibration_every=0))
+
+
+def test_consistency_term_sees_two_disjoint_point_sets_of_each_garment(data_dir, tmp_path):
+    """L_consist: two disjoint point sets per garment in stage 1 (none in stage 2), the mean squared code difference,
+    recorded in the metrics; without the switch nothing changes."""
+    from wordrobe_lite.latent.losses import consistency_loss
+    from wordrobe_lite.latent.train import TrainSet, train_latent
+
+    cfg = dataclasses.replace(TINY, latent_consistency=0.5, n_points=64, k=8)
+    ts = TrainSet(data_dir, cfg)
+    b = ts.batch([0, 1], "coarse", seed=0, epoch=0)
+    for g in range(2):
+        a, c = b["points"][g].numpy(), b["points2"][g].numpy()
+        assert a.shape == c.shape == (64, 3)
+        assert not (a[:, None] == c[None]).all(-1).any()           # no point in both sets
+    assert "points2" not in ts.batch([0, 1], "fine", seed=0, epoch=0)
+    assert "points2" not in TrainSet(data_dir, TINY).batch([0, 1], "coarse", seed=0, epoch=0)
+    z = torch.tensor([[0.0, 1.0], [2.0, 0.0]])
+    assert consistency_loss(z, torch.zeros(2, 2)).item() == pytest.approx(5.0 / 4)
+    with pytest.raises(ValueError, match="one shape"):
+        consistency_loss(z, torch.zeros(3, 2))
+    train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, epochs_coarse=1, epochs_fine=1), seed=0,
+                 progress=False)
+    recs = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    coarse = [r for r in recs if r.get("event") == "step" and r["stage"] == "coarse"]
+    assert coarse and all(r["consist"] > 0 for r in coarse)
+    assert all("consist" not in r for r in recs if r.get("stage") == "fine")
 
 
 def test_query_mix_draws_the_requested_share_of_each_stored_group(data_dir):

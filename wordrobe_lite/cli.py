@@ -9,9 +9,9 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import data, embedder, evaluate, latent, mapping, texture, train
+from .commands import compose, data, embedder, evaluate, generate, latent, mapping, texture, train
 
-GROUPS = (data, train, evaluate, latent, texture, embedder, mapping)
+GROUPS = (data, train, evaluate, latent, texture, embedder, mapping, compose, generate)
 
 
 def build_parser() -> argparse.ArgumentParser:

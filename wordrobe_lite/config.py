@@ -167,6 +167,9 @@ class LatentConfig(_Presets):
     # With a queue of M codes, L_latent = ||cov([Z; queue]) - I||^2 over B + M codes (MoCo-style memory, He et
     # al. 2020): far less variance than any estimate from 8 codes (results/latent_diagnosis.md, fit probes)
     latent_queue: int = 0
+    # weight of L_consist (latent.losses.consistency_loss): the codes of two disjoint point sets of one garment
+    # should agree; 0 = off (the paper).  Costs a second encoder pass per step
+    latent_consistency: float = 0.0
     bn_calibration: bool = True                  # re-estimate BatchNorm statistics on the train set ("precise BN")
     bn_calibration_every: int = 10               # ... every this many epochs and at the end of each stage
     group: str = "seen"                          # which garments train the latent space
@@ -191,7 +194,7 @@ class LatentConfig(_Presets):
     # fields added later, with the value that reproduces what older checkpoints trained
     LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
                        "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0,
-                       "lr_warmup": 0.0, "latent_queue": 0}
+                       "lr_warmup": 0.0, "latent_queue": 0, "latent_consistency": 0.0}
 
     def __post_init__(self):
         _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
@@ -216,6 +219,8 @@ class LatentConfig(_Presets):
         if self.decoder not in DECODERS:
             raise ValueError(f"LatentConfig.decoder must be one of {', '.join(DECODERS)}, got {self.decoder!r}")
         _at_least(self, 0, "hard_negatives", "latent_queue")
+        if not float(self.latent_consistency) >= 0.0:
+            raise ValueError(f"LatentConfig.latent_consistency is a loss weight >= 0, got {self.latent_consistency}")
         if self.decoder == "grid":
             if len(self.grid_res) != 2 or len(self.grid_channels) != 2:
                 raise ValueError("LatentConfig.grid_res and grid_channels need two values (coarse, fine decoder), "
@@ -244,11 +249,13 @@ class LatentConfig(_Presets):
     @classmethod
     def default(cls) -> "LatentConfig":
         # The shipped model's recipe (experiments/train_default_model.sh; why in results/latent_diagnosis.md): the
-        # grid decoder, hard negatives, and L_latent (unbiased estimator) at 0.005: at 0.05 its batch-to-batch noise
-        # on the encoder halved how well the decoders fit (fit probes).  100 + 8 epochs on 312 training garments
-        # (39 steps per epoch) are ~4200 steps, ~50 min on one core of a 2 GHz Xeon (a second thread adds little).
+        # grid decoder, hard negatives, and L_latent at 0.05 over the batch plus a queue of the 248 most recent codes
+        # (a low-noise covariance estimate: the 8-code estimates' noise halved how well the decoders fit, fit
+        # probes).  100 + 8 epochs on 312 training garments (39 steps per epoch) are ~4200 steps, ~50 min on one
+        # core of a 2 GHz Xeon (a second thread adds little).
         return cls(decoder="grid", encoder_widths=(32, 32, 64, 128), queries_per_garment=2048, hard_negatives=512,
-                   grid_res=(32, 64), grid_channels=(16, 8), latent_estimator="unbiased", lambda_latent=0.005,
+                   grid_res=(32, 64), grid_channels=(16, 8), lambda_latent=0.05, latent_queue=248,
+                   latent_estimator="unbiased",  # used only on the first step, before the queue holds codes
                    epochs_coarse=100, epochs_fine=8)
 
     @classmethod

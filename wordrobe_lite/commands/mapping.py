@@ -1,4 +1,5 @@
-"""``wordrobe train mapping``, ``wordrobe text2garment`` and ``wordrobe image2garment`` (notebook 03_text_to_garment).
+"""``wordrobe train mapping``, ``wordrobe text2garment``, ``wordrobe image2garment`` and ``wordrobe edit``
+(notebook 03_text_to_garment).
 
 ``train mapping`` joins the ``train`` group (`train.train_subparsers`).  The two generation commands check their
 input (prompt, image, output folder) before any model is loaded, load the mapping before the embedder (so that a
@@ -7,14 +8,14 @@ at once (`wordrobe_lite.text.garment.write_outputs`).
 """
 from __future__ import annotations
 
-from ..config import MAPPING_LOSSES, MAPPING_SUPERVISIONS, MappingConfig
+from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, MappingConfig
 from .train import train_subparsers
 
 EMBEDDERS = ("minilm-lit", "clip")
 
 
 def add_parser(subparsers) -> None:
-    """Register ``wordrobe train mapping``, ``wordrobe text2garment`` and ``wordrobe image2garment``."""
+    """Register ``wordrobe train mapping``, ``wordrobe text2garment``, ``wordrobe image2garment`` and ``wordrobe edit``."""
     p = train_subparsers(subparsers).add_parser(
         "mapping", help="train MLP_map: embedding -> garment latent (weakly supervised, WordRobe §3.2)",
         description="Render garments of all 19 categories from random views, textured from the template prompt "
@@ -79,6 +80,82 @@ def add_parser(subparsers) -> None:
         g.set_defaults(func=_text2garment if name == "text2garment" else _image2garment)
 
 
+    e = subparsers.add_parser(
+        "edit", help="edit a garment with words (CLIP arithmetic + top-k latent dimensions, WordRobe §3.4)",
+        description="psi_edit = w psi + (1 - w) psi_feature; phi_mod = MLP_map(psi_edit); only the k latent dimensions "
+                    "where phi_mod differs most from the garment's latent change (by --amount of the difference). "
+                    "The garment is a latent.npz (or the folder) written by text2garment / image2garment / edit, or "
+                    "a mesh (OBJ, PLY, GLB ...; encoded, and rendered for its embedding). Writes garment.obj, "
+                    "preview.png (before | after: front, side, back), garment.json and latent.npz into --out.")
+    e.add_argument("garment", help="latent.npz, an output folder of text2garment, or a garment mesh file")
+    e.add_argument("feature_prompt", metavar="FEATURE_PROMPT", help='what to change, e.g. "sleeveless" or "ankle-length"')
+    e.add_argument("--out", required=True, help="output folder (written all at once)")
+    e.add_argument("--w", type=float, default=0.5, help="weight of the garment's own embedding in the mix (0..1)")
+    e.add_argument("--k", type=int, default=7, help="latent dimensions changed (1..latent size)")
+    e.add_argument("--amount", type=float, default=1.0, help="share of the way to the mapped target on those "
+                                                             "dimensions (-3..3)")
+    e.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
+    e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
+    for flag, text in (("--mapping", "mapping model file or run folder (default: the shipped one)"),
+                       ("--embedder-weights", "weights of the embedder (default: the shipped ones)"),
+                       ("--latent", "latent model (default: the one the mapping was trained against)")):
+        e.add_argument(flag, default=None, help=text)
+    e.add_argument("--embedder", default=None, choices=EMBEDDERS,
+                   help="embedder backend (default: the one the mapping was trained with)")
+    e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
+    e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
+    e.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
+    e.add_argument("--threads", type=int, help="torch CPU threads")
+    e.set_defaults(func=_edit)
+
+
+def _edit(args) -> int:
+    from pathlib import Path
+
+    from ..text.edit import check_settings, edit_latent, garment_embedding
+    from ..text.garment import Text2Garment, check_out, check_prompt, read_latent, shaded_view, write_outputs
+
+    if args.resolution < 8:
+        raise ValueError(f"--resolution must be at least 8, got {args.resolution}")
+    check_out(args.out, args.overwrite)
+    feature = check_prompt(args.feature_prompt)
+    check_settings(args.w, args.k, args.amount, max(int(args.k), 1))      # the latent size is checked below
+    src = Path(args.garment)
+    if not src.exists():
+        raise FileNotFoundError(f"{src} does not exist; pass a latent.npz, an output folder of text2garment or a mesh")
+    is_latent = src.is_dir() or src.suffix.lower() == ".npz"
+    saved = read_latent(src) if is_latent else None      # unreadable inputs fail before any model loads
+    mesh_in = None
+    if not is_latent:
+        from ..garments.io import prepare_mesh
+
+        mesh_in, _, _ = prepare_mesh(src, frame=args.frame, units=args.units)
+    _threads(args.threads)
+    t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
+    L = int(t2g.space.config.latent_dim)
+    check_settings(args.w, args.k, args.amount, L)
+    if saved is not None:
+        z = read_latent(src, L)["latent"]
+        psi = saved["psi"]
+        base = t2g.decode(z, args.resolution)
+        if psi is None:  # a latent without its embedding: embed renders of its decoded garment
+            psi = garment_embedding(t2g.embedder, base, t2g.mapping.config.image_size, seed=args.seed)
+    else:
+        z = t2g.space.encode(mesh_in, seed=args.seed)
+        psi = garment_embedding(t2g.embedder, mesh_in, t2g.mapping.config.image_size, seed=args.seed)
+        base = mesh_in
+    ed = edit_latent(t2g, z, psi, feature, w=args.w, k=args.k, amount=args.amount)
+    mesh = t2g.decode(ed.z, args.resolution)
+    record = t2g.record(ed.z, kind="edit", source=str(src.resolve()), source_latent=[float(x) for x in z],
+                        edit=ed.record(), resolution=int(args.resolution))
+    out = write_outputs(args.out, mesh, record, f"{src.name} + {feature!r} (w {args.w}, k {args.k})",
+                        picture=shaded_view(base, 0.0), overwrite=args.overwrite,
+                        arrays={"latent": ed.z, "psi": ed.psi_edit})
+    print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz; changed "
+          f"latent dimensions {', '.join(str(int(d)) for d in ed.dims)}")
+    return 0
+
+
 def _threads(n) -> None:
     if n:
         import torch
@@ -127,19 +204,22 @@ def _generate(args, kind: str) -> int:
     _threads(args.threads)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     if kind == "text":
-        z = t2g.latent_from_text(prompt)
+        psi = t2g.embed_prompt(prompt)
+        z = t2g.mapping(psi[None])[0]
         record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution))
         title = prompt
     else:
         from pathlib import Path
 
-        z = t2g.latent_from_image(picture)
+        psi = t2g.embed_picture(picture)
+        z = t2g.mapping(psi[None])[0]
         record = t2g.record(z, kind="image2garment", image=str(Path(args.image).resolve()),
                             resolution=int(args.resolution))
         title = Path(args.image).name
     mesh = t2g.decode(z, args.resolution)
-    out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite)
-    print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png and garment.json")
+    out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite,
+                        arrays={"latent": z, "psi": psi})
+    print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz")
     return 0
 
 

@@ -183,6 +183,26 @@ def largest_component(vertices: np.ndarray, faces: np.ndarray):
     return _compact(vertices, faces[face_label == best])
 
 
+def drop_small_parts(mesh, share: float):
+    """``mesh`` without the connected components (through shared vertices) whose area is below ``share`` times the
+    largest component's: the stray scraps a learnt UDF leaves near the garment (a bit of hood above a t-shirt).
+    ``share = 0`` keeps everything.  Returns a new trimesh (the input is unchanged)."""
+    import trimesh
+
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    if len(f) == 0 or share <= 0:
+        return mesh
+    label = face_components(f, "vertex", len(v))
+    tri = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    part = np.bincount(label, weights=area)
+    keep = part[label] >= float(share) * part.max()
+    if keep.all():
+        return mesh
+    v2, f2 = _compact(v, f[keep])
+    return trimesh.Trimesh(v2, f2, process=False)
+
+
 def n_components(mesh) -> int:
     """Number of connected components (through shared vertices) of a mesh's faces."""
     faces, vertices = _faces_vertices(mesh)

@@ -122,10 +122,10 @@ def plot_loss_curve(history: list[dict], path) -> Path:
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     x = np.arange(len(steps))
-    for key, style in (("loss", "-"), ("dist", "--"), ("grad", ":"), ("latent", "-.")):
+    for key, style in (("loss", "-"), ("dist", "--"), ("grad", ":"), ("latent", "-."), ("consist", (0, (1, 3)))):
         y = [r.get(key) for r in steps]
         if any(v is not None for v in y):
-            ax.plot(x, [np.nan if v is None else max(v, 1e-8) for v in y], style, label=key, linewidth=1.2)
+            ax.plot(x, [np.nan if v is None else max(v, 1e-8) for v in y], linestyle=style, label=key, linewidth=1.2)
     for i in range(1, len(steps)):
         if steps[i]["stage"] != steps[i - 1]["stage"]:
             ax.axvline(i - 0.5, color="grey", linewidth=0.8)

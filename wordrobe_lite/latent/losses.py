@@ -79,3 +79,20 @@ def latent_loss(z: torch.Tensor, estimator: str = "batch", queue: torch.Tensor |
     q = (zc.pow(2).sum(1) ** 2).sum() / (b - 1)
     tr_sigma2 = (b - 1) / (b * (b - 2) * (b - 3)) * ((b - 1) * (b - 2) * (cov * cov).sum() + tr_s ** 2 - b * q)
     return tr_sigma2 - 2.0 * tr_s + l
+
+
+def consistency_loss(z: torch.Tensor, z2: torch.Tensor) -> torch.Tensor:
+    """``L_consist``: mean over garments and dimensions of ``(z - z2)^2``, the codes of two disjoint point sets of
+    the same garments (B, L) each.
+
+    Not in WordRobe: our addition (results/latent_diagnosis.md).  Without it the encoder's code of a garment moves
+    with the points it happens to see about as far as codes of different garments lie apart, because L_latent asks
+    for unit variance in every dimension and sampling noise is the cheapest variance there is; the decoders learn
+    to ignore such dimensions, but a mapping from text cannot predict them and top-k edits pick them.  Penalising
+    the difference asks the variance to come from the garment itself (the invariance idea of SimSiam/BYOL-style
+    two-view training, with the covariance term of L_latent keeping the codes from collapsing).
+    """
+    if z.shape != z2.shape or z.ndim != 2:
+        raise ValueError(f"consistency_loss takes two (B, L) latents of one shape, got {tuple(z.shape)} and "
+                         f"{tuple(z2.shape)}")
+    return (z.float() - z2.float()).pow(2).mean()

@@ -34,6 +34,10 @@ from .checkpoint import DEFAULT_ASSET
 #: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
 #: 2-3x faster than 65k-query calls on a 2-core Xeon (``python bench/train.py`` prints the ratio).
 DECODE_CHUNK = 4096
+#: Parts of a decoded mesh smaller than this share of its largest part are dropped (`LatentSpace.decode`).
+MIN_PART_SHARE = 0.05
+#: Point sets whose codes `LatentSpace.encode` averages (see its docstring).
+ENCODE_SAMPLES = 16
 
 
 @dataclass
@@ -99,12 +103,22 @@ class LatentSpace:
             z = self.model.encode(torch.from_numpy(p).to(self.device)).cpu().numpy().astype(np.float64)
         return z[0] if single else z
 
-    def encode(self, mesh, seed: int = 0) -> np.ndarray:
-        """Latent ``(L,)`` of a garment mesh in canonical metres (``config.n_points`` seeded surface points)."""
+    def encode(self, mesh, seed: int = 0, samples: int = ENCODE_SAMPLES) -> np.ndarray:
+        """Latent ``(L,)`` of a garment mesh in canonical metres: the mean of the codes of ``samples`` seeded sets
+        of ``config.n_points`` surface points.
+
+        One set gives a noisy code: for the shipped model, codes of one garment from different point sets lie about
+        as far apart as codes of different garments (``experiments/encoder_noise.py``); the mean of 16 sets
+        reconstructs held-out garments better (CD 44e-4 -> 30e-4 on the seen categories).  ``samples=1`` gives
+        the single-set code of the paper's protocol.
+        """
         from ..geometry.mesh import sample_surface, to_network_mesh
 
-        pts, _ = sample_surface(to_network_mesh(mesh), self.config.n_points, np.random.default_rng(int(seed)))
-        return self.encode_points(pts)
+        if int(samples) < 1:
+            raise ValueError(f"samples must be >= 1 point sets, got {samples}")
+        n = int(self.config.n_points)
+        pts, _ = sample_surface(to_network_mesh(mesh), n * int(samples), np.random.default_rng(int(seed)))
+        return self.encode_points(pts.reshape(int(samples), n, 3)).mean(0)
 
     # ------------------------------------------------------------------------------------------- decode
     def udf_function(self, z, level: str | None = None):
@@ -129,16 +143,22 @@ class LatentSpace:
 
         return udf
 
-    def decode(self, z, resolution: int = 128, level: str | None = None, progress: bool = False):
-        """Open mesh of latent ``z`` (MeshUDF extraction in the network cube), in canonical metres."""
+    def decode(self, z, resolution: int = 128, level: str | None = None, progress: bool = False,
+               min_part: float = MIN_PART_SHARE):
+        """Open mesh of latent ``z`` (MeshUDF extraction in the network cube), in canonical metres.
+
+        Connected parts with less than ``min_part`` of the largest part's area are dropped (stray scraps of other
+        garments' surfaces; a garment is one piece); ``min_part=0`` keeps everything MeshUDF extracts.
+        """
         from ..geometry.mesh import from_network_mesh
+        from ..geometry.topology import drop_small_parts
         from ..meshing import extract_mesh
 
         if int(resolution) < 8:
             raise ValueError(f"resolution must be at least 8, got {resolution}")
         mesh = extract_mesh(self.udf_function(z, level), bounds=((-1, -1, -1), (1, 1, 1)),
                             resolution=int(resolution), progress=progress, udf_clip=self.model.udf_clip)
-        return from_network_mesh(mesh)
+        return from_network_mesh(drop_small_parts(mesh, min_part))
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None):
         """Encode then decode a garment mesh (canonical metres in and out)."""

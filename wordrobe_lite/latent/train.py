@@ -49,6 +49,8 @@ from .checkpoint import (CHECKPOINT, CKPT_FORMAT, CKPT_VERSION, CURVE, _config_m
 
 STAGES = _config.STAGES
 PLOT_EVERY_S = 60.0
+#: The per-step losses `training_step` returns, in order ("consist" is recorded only when L_consist is on).
+LOSS_NAMES = ("loss", "dist", "grad", "latent", "consist")
 LR_SCHEDULES = _config.LR_SCHEDULES
 
 
@@ -148,12 +150,18 @@ class TrainSet:
 
         cfg = self.config
         target = stage_target(cfg, stage)
-        pts, qs, us, gs = [], [], [], []
+        pts, pts2, qs, us, gs = [], [], [], [], []
+        two = cfg.latent_consistency > 0 and stage == "coarse"
         for i in indices:
             a = self.arrays[int(i)]
             rng = np.random.default_rng([int(seed), STAGES.index(stage), int(epoch), int(i), int(salt)])
             p = a["points"]
-            pts.append(p[rng.choice(len(p), cfg.n_points, replace=False)])
+            if two:  # two disjoint point sets of the same garment (L_consist); fewer stored points: overlapping
+                sel = rng.permutation(len(p))
+                pts.append(p[sel[: cfg.n_points]])
+                pts2.append(p[sel[-cfg.n_points:]])
+            else:
+                pts.append(p[rng.choice(len(p), cfg.n_points, replace=False)])
             q = a[f"{target}_queries"]
             sel = self._query_indices(rng, len(q))
             qs.append(q[sel])
@@ -161,8 +169,11 @@ class TrainSet:
             gs.append(a[f"{target}_grad"][sel])
         if cfg.hard_negatives and len(indices) > 1:
             self._add_hard_negatives(indices, target, seed, epoch, salt, qs, us, gs)
-        return {k: torch.from_numpy(np.stack(v)) for k, v in
-                (("points", pts), ("queries", qs), ("udf", us), ("grad", gs))}
+        out = {k: torch.from_numpy(np.stack(v)) for k, v in
+               (("points", pts), ("queries", qs), ("udf", us), ("grad", gs))}
+        if two:
+            out["points2"] = torch.from_numpy(np.stack(pts2))
+        return out
 
 
     def _add_hard_negatives(self, indices, target, seed, epoch, salt, qs, us, gs) -> None:
@@ -262,8 +273,9 @@ def latent_statistics(model, trainset: TrainSet, seed: int, device) -> dict:
 def stage_forward(model, stage: str, level: str | None = None):
     """The forward pass of one training stage as an ``nn.Module`` (so DistributedDataParallel can wrap it).
 
-    ``forward(points, queries) -> (z, logits, grad)``: latents (with gradients in stage "coarse", without
-    in "fine"), the stage's logits and the UDF gradient w.r.t. the queries (kept in the graph for L_grad).
+    ``forward(points, queries, points2=None) -> (z, logits, grad, z2)``: latents (with gradients in stage
+    "coarse", without in "fine"), the stage's logits, the UDF gradient w.r.t. the queries (kept in the graph for
+    L_grad) and, in stage "coarse" when ``points2`` is given, the latents of those second point sets (else None).
     ``level``: decoder output trained (default: the stage's own; ``"fine"`` for the single-stage variant).
     """
     import torch
@@ -275,44 +287,52 @@ def stage_forward(model, stage: str, level: str | None = None):
             super().__init__()
             self.model = model
 
-        def forward(self, points, queries):
-            if stage == "coarse":
+        def forward(self, points, queries, points2=None):
+            z2 = None
+            if stage == "coarse" and points2 is not None:
+                # both point sets in one encoder call: one set of BatchNorm statistics for 2B clouds
+                z, z2 = self.model.encode(torch.cat([points, points2])).split(len(points))
+            elif stage == "coarse":
                 z = self.model.encode(points)
             else:
                 with torch.no_grad():
                     z = self.model.encode(points)
             logits, _, grad = udf_and_grad(self.model, z, queries, level or stage, create_graph=True)
-            return z, logits, grad
+            return z, logits, grad, z2
 
     return StageForward()
 
 
 def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: str, device, queue=None):
-    """One optimisation step; returns the detached ``[loss, dist, grad, latent]`` (fp32 tensor).
+    """One optimisation step; returns the detached ``[loss, dist, grad, latent, consist]`` (fp32 tensor).
 
     ``queue``: a list holding the ``(M, L)`` tensor of earlier codes for L_latent (``config.latent_queue > 0``);
     it is updated in place with this batch's codes (newest first, at most ``latent_queue`` rows).
 
-    ``lambda_dist L_dist + lambda_grad L_grad (+ lambda_latent L_latent in stage "coarse")``; the forward runs
+    ``lambda_dist L_dist + lambda_grad L_grad (+ lambda_latent L_latent + latent_consistency L_consist in stage
+    "coarse")``; the forward runs
     under bfloat16 autocast when ``config.bf16`` (losses in fp32).  Raises FloatingPointError on a
     non-finite loss.
     """
     import torch
 
-    from .losses import dist_loss, grad_loss, latent_loss
+    from .losses import consistency_loss, dist_loss, grad_loss, latent_loss
 
     device = torch.device(device)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bool(config.bf16)):
-        z, logits, pred_grad = step_module(batch["points"], batch["queries"])
+        z, logits, pred_grad, z2 = step_module(batch["points"], batch["queries"], batch.get("points2"))
     l_dist = dist_loss(logits, batch["udf"], config.udf_clip)
     l_grad = grad_loss(pred_grad, batch["grad"], batch["udf"], config.udf_clip)
     lam_latent = config.lambda_latent if stage == "coarse" else 0.0
+    # L_consist: one garment, two disjoint point sets, one code
+    l_cons = consistency_loss(z, z2) if z2 is not None else torch.zeros((), device=device)
     # a batch of fewer than 4 garments (only on datasets smaller than 4 garments per step) cannot carry the
     # unbiased estimate; it falls back to the paper's batch formula
     estimator = config.latent_estimator if z.shape[0] >= 4 else "batch"
     bank = queue[0] if queue else None
     l_lat = latent_loss(z, estimator, bank) if lam_latent > 0 else torch.zeros((), device=device)
-    loss = config.lambda_dist * l_dist + config.lambda_grad * l_grad + lam_latent * l_lat
+    loss = (config.lambda_dist * l_dist + config.lambda_grad * l_grad + lam_latent * l_lat
+            + config.latent_consistency * l_cons)
     if not torch.isfinite(loss):
         raise FloatingPointError("non-finite loss (lower --lr or disable --bf16)")
     opt.zero_grad(set_to_none=True)
@@ -321,7 +341,7 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     if queue is not None and config.latent_queue > 0 and stage == "coarse":
         new = z.detach().float().cpu()
         queue[:] = [torch.cat([new, queue[0]])[: config.latent_queue] if queue else new[: config.latent_queue]]
-    return torch.stack([loss, l_dist, l_grad, l_lat]).detach().float()
+    return torch.stack([loss, l_dist, l_grad, l_lat, l_cons]).detach().float()
 
 
 # ----------------------------------------------------------------------------------------------- train
@@ -463,11 +483,13 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                             dist.all_reduce(vals)
                             vals /= world
                         rec = {"event": "step", "stage": st, "epoch": epoch, "step": step,
-                               **{k: float(v) for k, v in zip(("loss", "dist", "grad", "latent"), vals.tolist())}}
+                               **{k: float(v) for k, v in zip(LOSS_NAMES, vals.tolist())}}
                         if st == "fine":
                             rec.pop("latent")
+                        if st == "fine" or not config.latent_consistency:
+                            rec.pop("consist")
                         history.append(rec)
-                        for k in ("loss", "dist", "grad", "latent"):
+                        for k in LOSS_NAMES:
                             if k in rec:
                                 sums[k] = sums.get(k, 0.0) + rec[k]
                         bar.update()

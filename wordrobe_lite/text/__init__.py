@@ -15,7 +15,10 @@
 * `map_train`: training the mapping (``wordrobe train mapping``);
 * `garment`: prompt or picture -> latent -> mesh, and the output folders of ``wordrobe text2garment`` /
   ``image2garment``;
-* `prompt_suite`: does the garment match the words (category prompts, attribute pairs).
+* `prompt_suite`: does the garment match the words (category prompts, attribute pairs);
+* `edit`: CLIP-arithmetic editing with top-k latent dimensions (``wordrobe edit``);
+* `compose`: two garments worn together, layer order handled before meshing (``wordrobe compose``);
+* `sketches`: the shipped hand-drawn-style sketches (``assets/sketches``), drawn by code.
 
 Nothing heavy is imported with the package; import the module you use, e.g.
 ``from wordrobe_lite.text.embedder import load_embedder``.

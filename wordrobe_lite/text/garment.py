@@ -14,8 +14,9 @@ their English words go.  Control characters, and prompts without a single letter
 `wordrobe_lite.text.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
 
 **Outputs** (`write_outputs`): ``garment.obj`` (canonical metres), ``preview.png`` (front, side and back on the
-body's frame, beside the input picture for image2garment) and ``garment.json`` (prompt or image, latent, identities
-of the embedder, the mapping and the latent model).  Everything is written into a temporary folder beside ``out``
+body's frame, beside the input picture for image2garment), ``garment.json`` (prompt or image, latent, identities
+of the embedder, the mapping and the latent model) and ``latent.npz`` (``latent`` and the embedding ``psi`` it was
+mapped from: what ``wordrobe edit`` continues from; `read_latent`).  Everything is written into a temporary folder beside ``out``
 and renamed into place at the end, so a failure leaves no half-written folder; an existing non-empty ``out`` is
 replaced only with ``overwrite=True``.
 """
@@ -104,13 +105,21 @@ class Text2Garment:
         return cls(m, load_embedder(name, **kwargs), space)
 
     # -- inputs -> latent -------------------------------------------------------------------------------------
+    def embed_prompt(self, prompt: str) -> np.ndarray:
+        """ψ (D,): the text embedding of a (checked) prompt."""
+        return np.asarray(self.embedder.embed_text([check_prompt(prompt)]), np.float64)[0]
+
+    def embed_picture(self, image) -> np.ndarray:
+        """ψ (D,): the image embedding of a picture (array, PIL image or path)."""
+        return np.asarray(self.embedder.embed_image([image]), np.float64)[0]
+
     def latent_from_text(self, prompt: str) -> np.ndarray:
         """The latent (L,) of a prompt: its text embedding through ``MLP_map``."""
-        return self.mapping(self.embedder.embed_text([check_prompt(prompt)]))[0]
+        return self.mapping(self.embed_prompt(prompt)[None])[0]
 
     def latent_from_image(self, image) -> np.ndarray:
         """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``."""
-        return self.mapping(self.embedder.embed_image([image]))[0]
+        return self.mapping(self.embed_picture(image)[None])[0]
 
     def decode(self, z, resolution: int = 128):
         """The open mesh (canonical metres) of latent ``z``; ValueError when the surface comes back empty."""
@@ -130,9 +139,10 @@ class Text2Garment:
 
 
 # ---------------------------------------------------------------------------------------------------- preview
-def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 160)) -> np.ndarray:
+def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 160), face_colours=None) -> np.ndarray:
     """A flat-shaded (size, size, 3) uint8 view of ``mesh`` on white, framed on the body (1.9 m window), with the
-    numpy rasteriser of the renders (no GL needed)."""
+    numpy rasteriser of the renders (no GL needed).  ``face_colours`` (F, 3) colours each face (e.g. the two parts
+    of a composition) instead of the single ``colour``."""
     from .renders import render_maps
 
     maps = render_maps(mesh, azimuth=azimuth, size=size, framing="body")
@@ -141,7 +151,11 @@ def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 1
         n = maps.normals[maps.mask]
         light = np.array([-0.4, 0.5, 0.77])
         shade = 0.35 + 0.65 * np.abs(n @ (light / np.linalg.norm(light)))
-        img[maps.mask] = np.clip(np.asarray(colour, np.float64)[None] * shade[:, None] * 1.25, 0, 255).astype(np.uint8)
+        if face_colours is not None:
+            base = np.asarray(face_colours, np.float64).reshape(-1, 3)[maps.face[maps.mask]]
+        else:
+            base = np.asarray(colour, np.float64)[None]
+        img[maps.mask] = np.clip(base * shade[:, None] * 1.25, 0, 255).astype(np.uint8)
     return img
 
 
@@ -149,7 +163,7 @@ def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 1
 LANDMARKS = ("shoulder_y", "waist_y", "knee_y", "ankle_y")
 
 
-def preview_image(mesh, title: str, picture=None, size: int = 256) -> np.ndarray:
+def preview_image(mesh, title: str, picture=None, size: int = 256, face_colours=None) -> np.ndarray:
     """front | side | back views (and the input ``picture`` first, when given) under a one-line title, with faint
     lines at the shoulder, waist, knee and ankle heights of the canonical body."""
     from PIL import Image, ImageDraw
@@ -162,7 +176,7 @@ def preview_image(mesh, title: str, picture=None, size: int = 256) -> np.ndarray
         from .images import square_resize, to_rgb
 
         panels.append(square_resize(to_rgb(picture), size))
-    views = [shaded_view(mesh, az, size) for az in (0.0, 90.0, 180.0)]
+    views = [shaded_view(mesh, az, size, face_colours=face_colours) for az in (0.0, 90.0, 180.0)]
     fr, x0 = frame(), size * len(panels)
     strip = Image.fromarray(np.concatenate(panels + views, axis=1))
     draw = ImageDraw.Draw(strip)
@@ -179,8 +193,10 @@ def preview_image(mesh, title: str, picture=None, size: int = 256) -> np.ndarray
 
 
 # ----------------------------------------------------------------------------------------------------- output
-def write_outputs(out, mesh, record: dict, title: str, picture=None, overwrite: bool = False) -> Path:
-    """Write garment.obj, preview.png and garment.json into ``out`` all at once (module docstring)."""
+def write_outputs(out, mesh, record: dict, title: str, picture=None, overwrite: bool = False,
+                  arrays: dict | None = None, face_colours=None) -> Path:
+    """Write garment.obj, preview.png, garment.json (and ``latent.npz`` holding ``arrays``, when given: the latent and
+    the embedding that `wordrobe edit` continues from) into ``out`` all at once (module docstring)."""
     out = check_out(out, overwrite)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out.name}-", dir=out.parent))
@@ -188,10 +204,13 @@ def write_outputs(out, mesh, record: dict, title: str, picture=None, overwrite: 
     try:
         fileio.write_obj(tmp / "garment.obj", mesh, header=f"wordrobe_lite garment, canonical metres: {title[:200]}"
                          .encode("ascii", "replace").decode())
-        fileio.write_png(tmp / "preview.png", preview_image(mesh, title, picture))
+        fileio.write_png(tmp / "preview.png", preview_image(mesh, title, picture, face_colours=face_colours))
+        files = ["garment.obj", "preview.png", "garment.json"]
+        if arrays:
+            fileio.write_npz(tmp / "latent.npz", {k: np.asarray(v) for k, v in arrays.items()})
+            files.append("latent.npz")
         fileio.write_json(tmp / "garment.json", {**record, "n_vertices": int(len(mesh.vertices)),
-                                                 "n_faces": int(len(mesh.faces)),
-                                                 "files": ["garment.obj", "preview.png", "garment.json"]})
+                                                 "n_faces": int(len(mesh.faces)), "files": files})
         os.chmod(tmp, 0o755)
         if out.is_dir() and any(out.iterdir()):
             old = Path(tempfile.mkdtemp(prefix=f".old-{out.name}-", dir=out.parent))
@@ -206,3 +225,30 @@ def write_outputs(out, mesh, record: dict, title: str, picture=None, overwrite: 
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     return out
+
+
+def read_latent(path, latent_dim: int | None = None) -> dict:
+    """``{"latent": (L,), "psi": (D,) or None}`` from a ``latent.npz`` (or a folder holding one) written by
+    text2garment / image2garment / edit / compose; ValueError naming what is wrong otherwise."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "latent.npz"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist; pass a latent.npz written by `wordrobe text2garment` (or "
+                                "its output folder), or a garment mesh")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: np.asarray(z[k]) for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - any unreadable archive gets the same message
+        raise ValueError(f"{path} is not a readable .npz file ({exc})") from exc
+    if "latent" not in arrays:
+        raise ValueError(f"{path} has no 'latent' array (it has {sorted(arrays) or 'nothing'}); pass a latent.npz "
+                         "written by `wordrobe text2garment`")
+    lat = arrays["latent"].astype(np.float64).reshape(-1)
+    if latent_dim is not None and lat.size != int(latent_dim):
+        raise ValueError(f"{path} holds a {lat.size}-d latent but the latent model has {latent_dim} dimensions: it "
+                         "was made with another latent model")
+    if not np.all(np.isfinite(lat)):
+        raise ValueError(f"{path} holds NaN or infinite latent values")
+    psi = arrays.get("psi")
+    return {"latent": lat, "psi": None if psi is None else psi.astype(np.float64).reshape(-1)}

@@ -127,12 +127,16 @@ def textured_trimesh(atlas, texture: np.ndarray):
 
 
 def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composite", resolution: int | None = 1024,
-                 seed: int = 0, config: TextureConfig | None = None, progress: bool = True) -> TextureResult:
+                 seed: int = 0, config: TextureConfig | None = None, progress: bool = True,
+                 unwrap: str = "auto", pack: str = "shelf") -> TextureResult:
     """Texture a garment mesh from a text prompt (notebook 04); see the module docstring for the methods.
 
     ``backend``: "procedural" (default, embedded), "controlnet", or any object with the generator protocol
     ``generate(depth, mask, prompt, seed, surface=None, normals=None)``.  ``resolution`` overrides
-    ``config.resolution`` (None keeps it).  Same inputs and seed give the same texture.
+    ``config.resolution`` (None keeps it).  ``unwrap`` picks the UV atlas of a mesh without usable UVs
+    (`uv.make_atlas`: "auto" = projection charts, xatlas if they fail; "projection"; "xatlas") and ``pack`` how
+    projection charts are packed ("shelf", or "xatlas": fuller, see `uv.projection_atlas`).  Same inputs and
+    seed give the same texture.
     """
     from tqdm.auto import tqdm
 
@@ -160,7 +164,7 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
 
     multiview_plan = None
     t = time.perf_counter()
-    atlas = make_atlas(mesh, resolution=cfg.resolution, padding=cfg.padding)
+    atlas = make_atlas(mesh, resolution=cfg.resolution, padding=cfg.padding, unwrap=unwrap, pack=pack)
     t = tick("atlas", t)
     texels = texel_map(atlas, cfg.resolution)
     # probe points projected with the texels: atlas vertices (for inpainting) and face centroids (seam labels)

@@ -138,7 +138,8 @@ def _shelf_pack(sizes: np.ndarray, pad: float, width: float):
     return offsets, y + shelf + 2 * pad
 
 
-def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iters: int = 4) -> Atlas:
+def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iters: int = 4,
+                     pack: str = "shelf") -> Atlas:
     """A fast atlas for garments: charts of faces facing one of the six axis directions, projected flat.
 
     Faces are labelled by the axis (+-X, +-Y, +-Z) their normal is closest to, the labels are smoothed by a
@@ -147,10 +148,17 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
     no flips), rotated to its principal axes and shelf-packed at one common texel density.  Vectorised
     except the packing loop over charts; an order of magnitude faster than xatlas on garment meshes,
     at the price of more charts and some stretch (at most 1.7x) on faces at 45 degrees to the axes.
+
+    ``pack="xatlas"`` repacks those charts with xatlas' raster packer (`xatlas_pack`: charts nest into each
+    other's empty corners; about 0.05 s for 6k faces), which fills 10-60% more of the square than the shelves
+    on generated garments (T-shaped charts of tees leave large empty bounding boxes), but mirrors some charts
+    (harmless for a colour texture, which is looked up per texel from its 3D point).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    if pack not in ("shelf", "xatlas"):
+        raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
     m = clean_mesh(mesh)
     v, f = np.asarray(m.vertices), np.asarray(m.faces, dtype=np.int64)
     nf, nv = len(f), len(v)
@@ -215,17 +223,41 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
         best = None if _ == 0 else best
     side, offs = best
     uv = (uv + offs[vchart]) / side
+    if pack == "xatlas":
+        vmap, faces, uv = xatlas_pack(uv, faces, resolution, padding)
+        src = src[vmap]
+        chart = _charts_from_faces(faces, len(vmap))
+        return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "projection charts, xatlas packing", src)
     return Atlas(v[src], faces, uv, chart.astype(np.int32), int(n_charts), False,
                  "projection charts", src)
 
 
+def xatlas_pack(uv: np.ndarray, faces: np.ndarray, resolution: int = 1024, padding: int = 4):
+    """Repack the UV charts (islands of faces sharing UV vertices) of a non-overlapping layout with xatlas'
+    packer at ``resolution`` texels and ``padding`` texels between charts; returns ``(vmap, faces, uv)`` with
+    ``vmap`` the input vertex of each output vertex (faces keep their order)."""
+    import xatlas
+
+    atlas = xatlas.Atlas()
+    atlas.add_uv_mesh(np.ascontiguousarray(uv, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.uint32))
+    po = xatlas.PackOptions()
+    po.padding = int(padding)
+    po.resolution = int(resolution)
+    po.bilinear = True
+    po.bruteForce = False
+    atlas.generate(xatlas.ChartOptions(), po)
+    vmap, idx, out = atlas.get_mesh(0)
+    return vmap.astype(np.int64), idx.astype(np.int64).reshape(-1, 3), out.astype(np.float64)
+
+
 def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = True, unwrap: str = "auto",
-               max_cost: float = 2.0, max_iterations: int = 1) -> Atlas:
+               max_cost: float = 2.0, max_iterations: int = 1, pack: str = "shelf") -> Atlas:
     """UV atlas of a mesh (notebook 04): its own UVs when `check_uvs` accepts them, else a fresh unwrap.
 
     ``unwrap``: "auto" tries the fast `projection_atlas` and falls back to xatlas if its layout fails
     `check_uvs`; "projection" or "xatlas" force one.  ``padding`` texels between charts; xatlas gets
-    ``max_cost``/``max_iterations`` (higher: fewer, larger charts, slower).
+    ``max_cost``/``max_iterations`` (higher: fewer, larger charts, slower).  ``pack`` ("shelf" or "xatlas")
+    packs the projection charts (`projection_atlas`).
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
@@ -233,6 +265,8 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
         raise ValueError("the mesh has no faces; nothing to unwrap")
     if unwrap not in ("auto", "projection", "xatlas"):
         raise ValueError(f"unknown unwrap {unwrap!r}; use auto, projection or xatlas")
+    if pack not in ("shelf", "xatlas"):
+        raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
     reason = "reuse disabled"
     if reuse:
         ok, reason, _ = check_uvs(mesh_uvs(mesh), f, len(v), resolution=min(resolution, 512), vertices=v)
@@ -241,11 +275,11 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
             return Atlas(v, f, mesh_uvs(mesh), chart, int(chart.max()) + 1, True, reason,
                          np.arange(len(v)))
     if unwrap in ("auto", "projection"):
-        atlas = projection_atlas(mesh, resolution=resolution, padding=padding)
+        atlas = projection_atlas(mesh, resolution=resolution, padding=padding, pack=pack)
         ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
                                vertices=atlas.vertices)
         if ok or unwrap == "projection":
-            atlas.reason = f"projection charts ({reason})"
+            atlas.reason = f"{atlas.reason} ({reason})"
             return atlas
         reason = f"{reason}; projection charts rejected: {why}"
     return _xatlas_atlas(mesh, resolution, padding, max_cost, max_iterations, reason)

@@ -1,0 +1,614 @@
+"""The product path: a prompt -> a textured garment, in one call (``wordrobe generate``).
+
+    >>> from wordrobe_lite import generate          # = wordrobe_lite.generation.generate
+    >>> res = generate("a red and white striped long-sleeve t-shirt", seed=0)
+    >>> res.write("out/tee")      # garment.obj/.mtl + texture.png, garment.glb, preview.png, latent.npz, report.json
+
+WordRobe (Srivastava et al., CVPR 2024) end to end on a CPU: the prompt's text embedding (or a sketch's image
+embedding) -> ``MLP_map`` -> a garment latent (§3.2) -> the decoded UDF -> an open mesh (MeshUDF) -> a UV atlas ->
+the view-composited texture (§3.3: front | mirrored back depth in one generator call, projected into the atlas,
+the few unseen texels inpainted over the surface).  Steps:
+
+1. **embed**: the geometry prompt's text embedding, or the sketch's image embedding (``sketch=``);
+2. **map**: ``MLP_map`` -> latent ``z``;
+3. **decode**: MeshUDF extraction of the decoded UDF at ``resolution`` cells (`Text2Garment.decode`);
+4. **simplify**: MeshUDF meshes are over-tessellated (one vertex per crossed grid edge, about 1.5 cm apart at
+   128 cells, on smooth cloth), so the mesh is cleaned (components under `MIN_COMPONENT_SHARE` of the area, the
+   small floating sheets MeshUDF leaves, are dropped) and quadric-decimated (Garland & Heckbert 1997, through
+   ``fast_simplification``) towards `SIMPLIFY_FACES` faces with its open boundaries (neck, sleeves, hem)
+   kept vertex for vertex (so a dense boundary may stop it short of the target); on five garments of the shipped
+   model (8-16k faces at 128 cells, to 6000) the surface moved by 0.03-0.12 mm on average, 0.2-1.0 mm at the
+   99th percentile (the grid's voxel is about 15 mm);
+5. **texture**: `wordrobe_lite.texture.pipeline.texture_mesh` (composite method) of the texture prompt at
+   `TEXTURE_RESOLUTION` texels (a generated garment at 128 cells has no detail finer than a 512^2 atlas holds:
+   about 3 mm per texel); its stages are timed as atlas, texels, render, generate, project, inpaint, metrics;
+6. **export** (`Result.write`): the files below, written into a temporary folder beside ``out`` and renamed into
+   place at the end (nothing half-written; an existing non-empty ``out`` is replaced only with ``overwrite``).
+
+Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres, one UV per vertex), ``garment.glb``
+(binary glTF, texture embedded), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
+numpy rasteriser of the texturing code: no GL needed), ``latent.npz`` (``latent`` and the embedding ``psi`` it was
+mapped from: what ``wordrobe edit`` continues from) and ``report.json`` (prompts, seed, resolutions, identities of
+the embedder, mapping, latent model and texture generator, timings per step in seconds, mesh statistics).  The
+same inputs give byte-identical files, except the wall-clock ``timings`` inside report.json.
+
+`load_models` opens the models once (`Models`); pass them as ``models=`` to generate many garments.
+
+On a CPU shared with other jobs, set ``OMP_WAIT_POLICY=PASSIVE`` before torch is imported (``wordrobe generate``
+does): spinning OpenMP threads made the decode step 7x slower there (`wordrobe_lite.commands.generate.passive_openmp`).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: Texture size (texels) of generated garments; `wordrobe texture` keeps its 1024 default.
+TEXTURE_RESOLUTION = 512
+#: Generated meshes are decimated towards this many faces before UV unwrapping (module docstring, step 4).
+SIMPLIFY_FACES = 6000
+#: How the projection charts of generated garments are packed (`texture.uv.projection_atlas`): xatlas' packer
+#: fills 0.43-0.59 of a 512^2 square on the shipped model's garments, the shelves 0.30-0.51.
+PACK = "xatlas"
+#: Connected components with less than this share of the surface area are dropped (MeshUDF specks).
+MIN_COMPONENT_SHARE = 0.005
+#: Meshing resolutions accepted (cells along the cube side); above 512 a decode takes many minutes on a CPU.
+RESOLUTION_RANGE = (8, 512)
+#: Preview views: (label, azimuth degrees, elevation degrees); azimuth 0 is the front, 90 the garment's left.
+PREVIEW_VIEWS = (("front", 0.0, 0.0), ("back", 180.0, 0.0), ("3/4", 35.0, 12.0))
+BACKENDS = ("procedural", "controlnet")
+#: The order of the steps in report.json's timings (and in bench/generate.py).
+STEPS = ("embed", "map", "decode", "simplify", "atlas", "texels", "render", "generate", "project", "inpaint",
+         "metrics", "assemble", "export")
+FILES = ("garment.obj", "garment.mtl", "texture.png", "garment.glb", "preview.png", "latent.npz", "report.json")
+
+
+# ------------------------------------------------------------------------------------------------------- models
+@dataclass
+class Models:
+    """Everything `generate` needs, loaded once: the checked mapping + embedder + latent model
+    (`wordrobe_lite.text.garment.Text2Garment`) and the texture generator."""
+
+    garment: object               # Text2Garment
+    generator: object             # texture generator (``generate(depth, mask, prompt, seed, surface, normals)``)
+    backend: str                  # "procedural", "controlnet" or the custom generator's name
+
+    def identities(self) -> dict:
+        """JSON-able identities of every model used (report.json's ``models``)."""
+        from . import __version__
+
+        t2g = self.garment
+        return {"embedder": t2g.embedder.identity(), "mapping": t2g.mapping.identity(),
+                "latent_model": dict(t2g.latent_id), "texture_generator": generator_identity(self.generator),
+                "package_version": __version__}
+
+
+def generator_identity(gen) -> dict:
+    """Name and settings of a texture generator (ControlNet: its weight folders and sampler settings)."""
+    from . import __version__
+
+    name = str(getattr(gen, "name", type(gen).__name__))
+    out = {"name": name}
+    if name == "procedural":
+        out.update(version=__version__, shaded=bool(getattr(gen, "shaded", False)))
+    for key in ("model_dir", "controlnet_dir", "steps", "guidance_scale", "resolution", "controlnet_scale",
+                "scheduler", "prompt_suffix", "negative_prompt"):
+        if name != "procedural" and hasattr(gen, key):
+            val = getattr(gen, key)
+            out[key] = val if isinstance(val, (int, float, bool, type(None))) else str(val)
+    return out
+
+
+def check_backend(backend) -> None:
+    """ValueError unless ``backend`` is a known name or an object with ``generate``."""
+    if hasattr(backend, "generate"):
+        return
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"unknown texture backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def load_models(backend="procedural", embedder: str | None = None, mapping=None, embedder_weights=None,
+                latent=None) -> Models:
+    """Open the shipped (or given) mapping, embedder and latent model, and the texture generator.
+
+    The generator comes first: ControlNet without local weights fails in a moment (FileNotFoundError naming where
+    it looked), before the text tower loads.  Nothing is downloaded."""
+    from .text.garment import Text2Garment
+    from .texture.pipeline import resolve_generator
+
+    check_backend(backend)
+    try:
+        gen = resolve_generator(backend)
+    except FileNotFoundError as exc:    # ControlNet weights: the first line of its how-to, which is long
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise FileNotFoundError(f"{first} See wordrobe_lite/texture/generators/controlnet.py for how to get them, "
+                                "or use the embedded backend (--backend procedural)") from exc
+    t2g = Text2Garment.load(mapping, embedder, embedder_weights, latent)
+    return Models(t2g, gen, str(getattr(gen, "name", backend)))
+
+
+def _models_for(models, backend, embedder) -> Models:
+    """``models`` as `Models`, checked against the requested backend and embedder; None loads them.  A bare
+    Text2Garment gets the ``backend`` generator; a generator object as ``backend`` replaces the models' one."""
+    if models is None:
+        return load_models(backend, embedder)
+    if not isinstance(models, Models):
+        if not hasattr(models, "embed_prompt"):
+            raise ValueError(f"models must be wordrobe_lite.generation.Models or a Text2Garment, got "
+                             f"{type(models).__name__}")
+        from .texture.pipeline import resolve_generator
+
+        gen = resolve_generator(backend)
+        models = Models(models, gen, str(getattr(gen, "name", "custom")))
+    elif hasattr(backend, "generate"):
+        models = Models(models.garment, backend, str(getattr(backend, "name", "custom")))
+    if isinstance(backend, str) and backend != models.backend:
+        raise ValueError(f"backend={backend!r} but the preloaded models use the {models.backend!r} texture "
+                         "generator; load_models(backend=...) for the one you want")
+    have = models.garment.embedder.identity().get("name")
+    if embedder is not None and embedder != have:
+        raise ValueError(f"embedder={embedder!r} but the preloaded models use {have!r}")
+    return models
+
+
+# ------------------------------------------------------------------------------------------------------ request
+@dataclass(frozen=True)
+class Request:
+    """What to make, checked (`check_request`): the prompts, the sketch, seed and resolutions."""
+
+    title: str
+    prompt: str | None             # PROMPT, checked (None when both the geometry and the texture have their own)
+    geometry_prompt: str | None    # None when the geometry comes from the sketch
+    texture_prompt: str
+    sketch: str | None             # resolved path of the sketch image
+    seed: int
+    resolution: int
+    texture_resolution: int
+
+
+def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch=None, seed=0, resolution=128,
+                  texture_resolution=TEXTURE_RESOLUTION):
+    """`Request` and the sketch picture (or None), or a ValueError / FileNotFoundError saying what is wrong.
+
+    Cheap: nothing is loaded except the sketch image, so the CLI checks every input before the models."""
+    from .text.garment import check_prompt
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
+        raise ValueError(f"the seed must be a non-negative integer, got {seed!r}")
+    for name, val, (lo, hi) in (("resolution", resolution, RESOLUTION_RANGE),
+                                ("texture resolution", texture_resolution, (16, 4096))):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or not lo <= int(val) <= hi:
+            raise ValueError(f"the {name} must be an integer from {lo} to {hi}, got {val!r}")
+    base = None if prompt is None else check_prompt(prompt)
+    geo = None if geometry_prompt is None else check_prompt(geometry_prompt)
+    tex = None if texture_prompt is None else check_prompt(texture_prompt)
+    if sketch is not None and geo is not None:
+        raise ValueError("give either a sketch or a geometry prompt for the shape, not both")
+    if base is None and (tex is None or (geo is None and sketch is None)):
+        raise ValueError("no prompt: give PROMPT, or both a texture prompt and a geometry prompt (or a sketch)")
+    picture, sketch_path, sketch_name = None, None, None
+    if sketch is not None:
+        from .text.images import load_image, to_rgb
+
+        if isinstance(sketch, (str, os.PathLike)):
+            picture, sketch_path, sketch_name = load_image(sketch), str(Path(sketch).resolve()), Path(sketch).name
+        else:   # an (H, W, 3) array or a PIL image
+            picture, sketch_path, sketch_name = to_rgb(sketch), "<image>", "a sketch"
+    geo = None if sketch is not None else (geo or base)
+    tex = tex or base
+    if base is not None and geo in (None, base) and tex == base:
+        title = base if sketch is None else f"{base} (shape from {sketch_name})"
+    else:
+        title = f"shape: {geo if geo is not None else sketch_name} | texture: {tex}"
+    return Request(title, base, geo, tex, sketch_path, int(seed), int(resolution), int(texture_resolution)), picture
+
+
+# ------------------------------------------------------------------------------------------------------ geometry
+def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: float = MIN_COMPONENT_SHARE):
+    """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
+    ``min_share`` of the area dropped, quadric-decimated towards ``max_faces`` faces (None: not decimated)
+    with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
+    import trimesh
+
+    from .geometry.mesh import clean, compact, face_areas
+    from .geometry.topology import face_components
+
+    m = clean(mesh, height=1e-10)
+    v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
+    info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
+    comp = face_components(f, "vertex", len(v))
+    area = np.bincount(comp, face_areas(v, f))
+    keep = area >= float(min_share) * area.sum()
+    keep[np.argmax(area)] = True
+    info["components_dropped"] = int((~keep).sum())
+    info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
+    if not keep.all():
+        v, f = compact(v, f[keep[comp]])
+    if max_faces is not None and len(f) > int(max_faces):
+        import fast_simplification
+
+        # Garland-Heckbert quadric collapses; preserve_border keeps the open garment boundaries untouched
+        v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
+                                            preserve_border=True)
+        v, f = compact(np.asarray(v, np.float64), np.asarray(f, np.int64))
+    out = clean(trimesh.Trimesh(v, f, process=False), height=1e-10)
+    info["faces"] = int(len(out.faces))
+    return out, info
+
+
+def mesh_statistics(mesh) -> dict:
+    """Faces, vertices, boundary loops (count and lengths, metres), area (m^2), components, watertight."""
+    from .geometry.topology import boundary_loops, n_components
+
+    v = np.asarray(mesh.vertices, np.float64)
+    loops = boundary_loops(mesh)
+    lengths = [float(np.linalg.norm(v[lp] - v[np.roll(lp, -1)], axis=1).sum()) for lp in loops]
+    return {"faces": int(len(mesh.faces)), "vertices": int(len(mesh.vertices)), "boundary_loops": len(loops),
+            "boundary_loop_lengths_m": [round(x, 4) for x in lengths], "area_m2": round(float(mesh.area), 6),
+            "components": n_components(mesh), "watertight": bool(mesh.is_watertight),
+            "bounds_m": [[round(float(x), 4) for x in row] for row in mesh.bounds]}
+
+
+# ------------------------------------------------------------------------------------------------------ preview
+def render_textured(vertices, faces, uv, texture, views=PREVIEW_VIEWS, size: int = 256, supersample: int = 2,
+                    margin: float = 0.06) -> list[np.ndarray]:
+    """Lit, textured orthographic views ((size, size, 3) uint8 on white) of a UV-mapped mesh, one per
+    ``(label, azimuth, elevation)``, all at one pixel size, with the numpy rasteriser (no GL).
+
+    Smooth normals (`texture.project.vertex_normals`, turned towards each camera), Lambert shading by a key light
+    from the upper left and a fill from the lower right in the camera frame plus ambient (a surface facing the
+    camera shows about 0.85 of its albedo, as `wordrobe_lite.viz.render` is calibrated), bilinear texture lookup
+    and ``supersample``^2 samples per pixel (box filtered)."""
+    from .texture.project import sample_bilinear, vertex_normals
+    from .texture.raster import rasterize
+
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    uv = np.asarray(uv, np.float64)
+    tex = np.asarray(texture, np.float32)
+    r_tex = tex.shape[0]
+    vn = vertex_normals(v, f)
+    s_px = int(size) * int(supersample)
+    bases = []
+    for _, az, el in views:
+        a, e = np.radians(az), np.radians(el)
+        d = np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+        right = np.cross([0.0, 1.0, 0.0], d)
+        right /= np.linalg.norm(right)
+        bases.append((right, np.cross(d, right), d))
+    half = max(max(np.ptp(v @ r), np.ptp(v @ u)) for r, u, _ in bases) / 2 * (1 + margin)
+    pix = 2 * half / s_px
+    lights = [(np.array(d) / np.linalg.norm(d), k) for d, k in (((-0.6, 0.6, 0.53), 0.55), ((0.6, -0.2, 0.77), 0.25))]
+    out = []
+    for right, up, d in bases:
+        pu, pv, pt = v @ right, v @ up, v @ d
+        cu, cv = (pu.min() + pu.max()) / 2, (pv.min() + pv.max()) / 2
+        xy = np.stack([(pu - cu + half) / pix, (cv + half - pv) / pix], axis=1)[f]
+        fid, bary = rasterize(xy, (s_px, s_px), z=-pt[f])
+        img = np.full((s_px, s_px, 3), 255.0, np.float32)
+        m = fid >= 0
+        if m.any():
+            fm, bm = fid[m], bary[m]
+            tuv = np.einsum("nk,nkc->nc", bm, uv[f[fm]])
+            albedo = sample_bilinear(tex, (1.0 - tuv[:, 1]) * r_tex - 0.5, tuv[:, 0] * r_tex - 0.5)
+            n = np.einsum("nk,nkc->nc", bm, vn[f[fm]])
+            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+            cam = np.stack([n @ right, n @ up, n @ d], axis=1)
+            cam *= np.where(cam[:, 2:] < 0, -1.0, 1.0)
+            shade = np.full(len(cam), 0.35)
+            for ld, k in lights:
+                shade += k * np.maximum(cam @ ld, 0.0)
+            img[m] = albedo * shade[:, None].astype(np.float32)
+        ss = int(supersample)
+        img = img.reshape(size, ss, size, ss, 3).mean(axis=(1, 3))
+        out.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+    return out
+
+
+def _label(canvas, xy, text, fill=(0, 0, 0)):
+    from PIL import ImageDraw
+
+    ImageDraw.Draw(canvas).text(xy, str(text).encode("ascii", "replace").decode(), fill=fill)
+
+
+# ------------------------------------------------------------------------------------------------------- result
+@dataclass
+class Result:
+    """A generated garment: ``mesh`` (trimesh with the texture, canonical metres, split along UV seams),
+    ``texture`` (R, R, 3) uint8, ``latent`` (L,), ``report`` (what report.json holds), ``psi`` the embedding the
+    latent was mapped from, ``geometry`` the untextured mesh (one vertex per position), ``decoded`` the MeshUDF
+    output before `prepare_geometry`, ``picture`` the sketch."""
+
+    mesh: object
+    texture: np.ndarray
+    latent: np.ndarray
+    report: dict
+    psi: np.ndarray | None = None
+    geometry: object = None
+    decoded: object = None
+    picture: np.ndarray | None = None
+    _views: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def title(self) -> str:
+        return str(self.report.get("title", ""))
+
+    def views(self, size: int = 256) -> list[np.ndarray]:
+        """The front, back and 3/4 views (`render_textured`), cached per size."""
+        if size not in self._views:
+            m = self.mesh
+            self._views[size] = render_textured(m.vertices, m.faces, m.visual.uv, self.texture, size=size)
+        return self._views[size]
+
+    def preview(self, size: int = 256) -> np.ndarray:
+        """preview.png: [sketch |] front | back | 3/4 under a one-line title."""
+        from PIL import Image
+
+        panels = list(self.views(size))
+        names = [n for n, _, _ in PREVIEW_VIEWS]
+        if self.picture is not None:
+            from .text.images import square_resize
+
+            panels.insert(0, square_resize(self.picture, size))
+            names.insert(0, "sketch")
+        strip = Image.fromarray(np.concatenate(panels, axis=1))
+        canvas = Image.new("RGB", (strip.width, strip.height + 20), (255, 255, 255))
+        canvas.paste(strip, (0, 20))
+        title = self.title if len(self.title) <= 110 else self.title[:107] + "..."
+        _label(canvas, (4, 4), title)
+        for k, name in enumerate(names):
+            _label(canvas, (k * size + 4, 24), name, (90, 90, 90))
+        return np.asarray(canvas)
+
+    def files(self) -> dict:
+        """{name: bytes} of every file except report.json, and the seconds it took (the "export" step)."""
+        from .fileio import npz_bytes, png_bytes
+        from .texture.export import mtl_text, obj_text
+
+        t = time.perf_counter()
+        m = self.mesh
+        files = {"garment.obj": obj_text(m.vertices, m.faces, m.visual.uv).encode(),
+                 "garment.mtl": mtl_text().encode(), "texture.png": png_bytes(self.texture),
+                 "garment.glb": m.export(file_type="glb"), "preview.png": png_bytes(self.preview())}
+        arrays = {"latent": np.asarray(self.latent, np.float64)}
+        if self.psi is not None:
+            arrays["psi"] = np.asarray(self.psi, np.float64)
+        files["latent.npz"] = npz_bytes(arrays)
+        return files, time.perf_counter() - t
+
+    def _finish_report(self, export_s: float) -> dict:
+        timings = dict(self.report["timings"])
+        timings["export"] = round(export_s, 4)
+        timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
+        self.report["timings"] = timings
+        return {**self.report, "files": list(FILES)}
+
+    def write(self, out, overwrite: bool = False) -> Path:
+        """Write the garment's files (module docstring) into ``out`` all at once; returns ``out``."""
+        from .fileio import json_bytes
+
+        files, export_s = self.files()
+        files["report.json"] = json_bytes(self._finish_report(export_s))
+        with Commit(out, overwrite) as tmp:
+            for name, data in files.items():
+                (tmp / name).write_bytes(data)
+        return Path(out)
+
+
+# ------------------------------------------------------------------------------------------------------- output
+def check_out(out, overwrite: bool = False) -> Path:
+    """``out`` as a Path, or an error naming why it cannot be written: a non-empty folder without
+    ``overwrite`` (FileExistsError), a file in the way, or a parent that is not a writable folder (OSError)."""
+    from .text.garment import check_out as _check
+
+    out = _check(out, overwrite)
+    probe = out.parent if str(out.parent) else Path(".")
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise NotADirectoryError(f"cannot write --out {out}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise PermissionError(f"cannot write --out {out}: the folder {probe} is not writable; choose another --out")
+    return out
+
+
+class Commit:
+    """``with Commit(out, overwrite) as tmp:`` write into ``tmp`` (a fresh folder beside ``out``); on success it
+    is renamed to ``out`` (an existing folder is replaced only with ``overwrite``), on any error it is removed,
+    together with parent folders created for it."""
+
+    def __init__(self, out, overwrite: bool = False):
+        self.out = check_out(out, overwrite)
+        self.overwrite = overwrite
+
+    def __enter__(self) -> Path:
+        parent = self.out.parent
+        self.made = []
+        p = parent
+        while not p.exists():
+            self.made.append(p)
+            p = p.parent
+        parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{self.out.name}-", dir=parent))
+        return self.tmp
+
+    def __exit__(self, kind, exc, tb):
+        if kind is None:
+            try:
+                self._replace()
+                return False
+            except BaseException:
+                self._cleanup()
+                raise
+        self._cleanup()
+        return False
+
+    def _replace(self):
+        out, old = self.out, None
+        check_out(out, self.overwrite)      # something may have appeared there meanwhile
+        os.chmod(self.tmp, 0o755)
+        try:
+            if out.is_dir() and any(out.iterdir()):
+                old = Path(tempfile.mkdtemp(prefix=f".old-{out.name}-", dir=out.parent))
+                os.replace(out, old / out.name)
+            elif out.is_dir():
+                out.rmdir()
+            os.replace(self.tmp, out)
+        except BaseException:
+            if old is not None and (old / out.name).exists() and not out.exists():
+                os.replace(old / out.name, out)
+            raise
+        finally:
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+
+    def _cleanup(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        for p in self.made:              # innermost first
+            try:
+                p.rmdir()
+            except OSError:
+                break
+
+
+# ----------------------------------------------------------------------------------------------------- generate
+def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedural", embedder: str | None = None,
+             geometry_prompt: str | None = None, texture_prompt: str | None = None, sketch=None, models=None,
+             progress: bool = False, texture_resolution: int = TEXTURE_RESOLUTION,
+             simplify_faces: int | None = SIMPLIFY_FACES) -> Result:
+    """A textured garment from a prompt (module docstring).
+
+    ``geometry_prompt`` / ``texture_prompt``: the shape from one, the texture from the other (default: both are
+    ``prompt``); ``sketch`` (an image path or array): the shape from the sketch's image embedding, the texture
+    from the prompt.  ``seed`` seeds the texture (the shape is a function of the prompt).  ``backend``:
+    "procedural" (embedded), "controlnet" (local Stable Diffusion + depth ControlNet weights) or a generator
+    object.  ``models``: `load_models` output (or a Text2Garment), loaded once for many garments (``backend`` and
+    ``embedder`` must then agree with them); None loads the shipped ones.  ``simplify_faces`` None keeps the
+    decoded mesh as it is.  Same inputs give the same result.
+    """
+    from tqdm.auto import tqdm
+
+    req, picture = check_request(prompt, geometry_prompt, texture_prompt, sketch, seed, resolution,
+                                 texture_resolution)
+    check_backend(backend)
+    if simplify_faces is not None and int(simplify_faces) < 100:
+        raise ValueError(f"simplify_faces must be at least 100 (or None), got {simplify_faces}")
+    t_models = time.perf_counter()
+    models = _models_for(models, backend, embedder)
+    load_s = time.perf_counter() - t_models
+    t2g = models.garment
+    timings: dict = {}
+    bar = tqdm(total=5, desc="generate", disable=not progress, leave=False)
+
+    def tick(name, t0):
+        timings[name] = round(time.perf_counter() - t0, 4)
+        bar.update(1)
+        return time.perf_counter()
+
+    t = time.perf_counter()
+    psi = t2g.embed_prompt(req.geometry_prompt) if picture is None else t2g.embed_picture(picture)
+    t = tick("embed", t)
+    z = np.asarray(t2g.mapping(psi[None])[0], np.float64)
+    t = tick("map", t)
+    decoded = t2g.decode(z, req.resolution)
+    t = tick("decode", t)
+    geometry, simp = prepare_geometry(decoded, simplify_faces)
+    t = tick("simplify", t)
+    from dataclasses import replace
+
+    from .config import TextureConfig
+    from .texture.pipeline import texture_mesh
+
+    # the composite needs no more pixels per view than the texture has texels (512: the generator's own size)
+    cfg = replace(TextureConfig.default(), view_size=min(TextureConfig.default().view_size, req.texture_resolution))
+    tex = texture_mesh(geometry, req.texture_prompt, backend=models.generator, method="composite",
+                       resolution=req.texture_resolution, seed=req.seed, config=cfg,
+                       progress=False, unwrap="auto", pack=PACK)
+    bar.update(1)
+    bar.close()
+    for k, v in tex.timings.items():
+        if k != "total":
+            timings[k] = round(v, 4)
+    timings["total"] = round(sum(timings.values()), 4)
+    tr = tex.report()
+    report = {
+        "kind": "generate", "title": req.title, "prompt": req.prompt,
+        "geometry_prompt": req.geometry_prompt, "texture_prompt": req.texture_prompt, "sketch": req.sketch,
+        "seed": req.seed, "resolution": req.resolution, "texture_resolution": req.texture_resolution,
+        "composite_size": [int(cfg.view_size), 2 * int(cfg.view_size)],
+        "backend": models.backend, "models": models.identities(),
+        "mesh": {**mesh_statistics(geometry), "textured_vertices": int(len(tex.mesh.vertices)),
+                 "simplify": {**simp, "max_faces": None if simplify_faces is None else int(simplify_faces),
+                              "min_component_share": MIN_COMPONENT_SHARE}},
+        "texture": {k: tr[k] for k in ("method", "backend", "understood", "ignored", "n_charts", "uv_reason",
+                                       "coverage_before_inpainting", "coverage_after_inpainting",
+                                       "coverage_well_seen", "seam", "cross_view_consistency")},
+        "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
+        "timings": timings, "models_load_s": round(load_s, 4),
+    }
+    return Result(tex.mesh, tex.texture, z, report, psi=np.asarray(psi, np.float64), geometry=geometry,
+                  decoded=decoded, picture=picture)
+
+
+# ------------------------------------------------------------------------------------------------------- batch
+def contact_sheet(results, size: int = 160, ncols: int | None = None, labels=None) -> np.ndarray:
+    """A grid of front | 3/4 views, one cell per result, labelled with its number and title."""
+    from PIL import Image
+
+    results = list(results)
+    if not results:
+        raise ValueError("a contact sheet needs at least one garment")
+    ncols = int(ncols or min(4, len(results)))
+    nrows = (len(results) + ncols - 1) // ncols
+    cell_w, cell_h = 2 * size, size + 30
+    canvas = Image.new("RGB", (ncols * cell_w, nrows * cell_h), (255, 255, 255))
+    for k, res in enumerate(results):
+        r, c = divmod(k, ncols)
+        views = res.views(size) if hasattr(res, "views") else res
+        canvas.paste(Image.fromarray(np.concatenate([views[0], views[2]], axis=1)), (c * cell_w, r * cell_h + 30))
+        text = labels[k] if labels is not None else res.title
+        text = text if len(text) <= 2 * size // 6 - 4 else text[: 2 * size // 6 - 7] + "..."
+        _label(canvas, (c * cell_w + 4, r * cell_h + 4), f"{k + 1}. {text}")
+    return np.asarray(canvas)
+
+
+def read_prompts(path) -> list[str]:
+    """The prompts of a text file, one per line (blank lines and lines starting with # are skipped), each
+    checked; ValueError naming the line of a bad one."""
+    from .text.garment import check_prompt
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"--prompts {path} does not exist")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"--prompts {path} is not UTF-8 text ({exc})") from exc
+    prompts = []
+    for no, line in enumerate(lines, 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        try:
+            prompts.append(check_prompt(line))
+        except ValueError as exc:
+            raise ValueError(f"{path}, line {no}: {exc}") from exc
+    if not prompts:
+        raise ValueError(f"--prompts {path} holds no prompt (one garment description per line)")
+    return prompts
+
+
+def slug(text: str, n: int = 40) -> str:
+    """A file-name-safe short form of a prompt: lower-case ASCII letters and digits joined by '-'."""
+    import re
+    import unicodedata
+
+    t = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode().lower()
+    t = re.sub(r"[^a-z0-9]+", "-", t).strip("-")
+    return t[:n].rstrip("-") or "garment"
