@@ -11,7 +11,7 @@ from . import HelpFormatter
 
 def add_parser(subparsers) -> None:
     """Register ``wordrobe compose``."""
-    from .mapping import EMBEDDERS
+    from .mapping import add_generation_arguments
 
     p = subparsers.add_parser(
         "compose", help="two garments worn together from two prompts (inner layer under outer)",
@@ -24,21 +24,11 @@ def add_parser(subparsers) -> None:
                     "garment.json (both prompts and latents, the layer order, the model identities) into --out.")
     p.add_argument("prompts", nargs=2, metavar="PROMPT",
                    help='the two garment descriptions, e.g. "a short-sleeved t-shirt" "a knee-length skirt"')
-    p.add_argument("--out", required=True, help="output folder (written all at once)")
-    p.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
     p.add_argument("--inner", choices=("first", "second"), default="first",
                    help="which prompt is the inner (tucked-in / underneath) garment")
     p.add_argument("--gap", type=float, default=None,
                    help="metres kept between the layers (default: one voxel at --resolution, at least 6 mm)")
-    p.add_argument("--mapping", default=None, help="mapping model file or run folder of `wordrobe train mapping` "
-                                                  "(default: the shipped wordrobe_lite/assets/mapping_default.pt)")
-    p.add_argument("--embedder", default=None, choices=EMBEDDERS,
-                   help="embedder backend (default: the one the mapping was trained with)")
-    p.add_argument("--embedder-weights", default=None, help="weights of the embedder (default: the shipped ones)")
-    p.add_argument("--latent", default=None, help="latent model (default: the one the mapping was trained "
-                                                 "against; 'pretrained' is the shipped one)")
-    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
-    p.add_argument("--threads", type=int, help="torch CPU threads")
+    add_generation_arguments(p)
     p.set_defaults(func=_compose)
 
 

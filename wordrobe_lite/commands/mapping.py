@@ -14,6 +14,22 @@ from .train import train_subparsers
 EMBEDDERS = ("minilm-lit", "clip")
 
 
+def add_generation_arguments(p) -> None:
+    """The options every command that makes a garment from the shipped models shares (text2garment, image2garment,
+    edit, compose): the output folder, the meshing resolution and which models to load."""
+    p.add_argument("--out", required=True, help="output folder (written all at once)")
+    p.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
+    p.add_argument("--mapping", default=None, help="mapping model file or run folder of `wordrobe train mapping` "
+                                                  "(default: the shipped wordrobe_lite/assets/mapping_default.pt)")
+    p.add_argument("--embedder", default=None, choices=EMBEDDERS,
+                   help="embedder backend (default: the one the mapping was trained with)")
+    p.add_argument("--embedder-weights", default=None, help="weights of the embedder (default: the shipped ones)")
+    p.add_argument("--latent", default=None, help="latent model (default: the one the mapping was trained "
+                                                 "against; 'pretrained' is the shipped one)")
+    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
+    p.add_argument("--threads", type=int, help="torch CPU threads")
+
+
 def add_parser(subparsers) -> None:
     """Register ``wordrobe train mapping``, ``wordrobe text2garment``, ``wordrobe image2garment`` and ``wordrobe edit``."""
     p = train_subparsers(subparsers).add_parser(
@@ -66,17 +82,7 @@ def add_parser(subparsers) -> None:
                             "tower, map it to a garment latent with MLP_map and decode it. Writes garment.obj, "
                             "preview.png (picture | front | side | back) and garment.json into --out.")
             g.add_argument("image", metavar=what, help="sketch or photo file")
-        g.add_argument("--out", required=True, help="output folder (written all at once)")
-        g.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
-        g.add_argument("--mapping", default=None, help="mapping model file or run folder of `wordrobe train mapping` "
-                                                      "(default: the shipped wordrobe_lite/assets/mapping_default.pt)")
-        g.add_argument("--embedder", default=None, choices=EMBEDDERS,
-                       help="embedder backend (default: the one the mapping was trained with)")
-        g.add_argument("--embedder-weights", default=None, help="weights of the embedder (default: the shipped ones)")
-        g.add_argument("--latent", default=None, help="latent model (default: the one the mapping was trained "
-                                                     "against; 'pretrained' is the shipped one)")
-        g.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
-        g.add_argument("--threads", type=int, help="torch CPU threads")
+        add_generation_arguments(g)
         g.set_defaults(func=_text2garment if name == "text2garment" else _image2garment)
 
 
@@ -89,23 +95,14 @@ def add_parser(subparsers) -> None:
                     "preview.png (before | after: front, side, back), garment.json and latent.npz into --out.")
     e.add_argument("garment", help="latent.npz, an output folder of text2garment, or a garment mesh file")
     e.add_argument("feature_prompt", metavar="FEATURE_PROMPT", help='what to change, e.g. "sleeveless" or "ankle-length"')
-    e.add_argument("--out", required=True, help="output folder (written all at once)")
     e.add_argument("--w", type=float, default=0.5, help="weight of the garment's own embedding in the mix (0..1)")
     e.add_argument("--k", type=int, default=7, help="latent dimensions changed (1..latent size)")
     e.add_argument("--amount", type=float, default=1.0, help="share of the way to the mapped target on those "
                                                              "dimensions (-3..3)")
-    e.add_argument("--resolution", type=int, default=128, help="meshing grid cells along the cube side")
     e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
-    for flag, text in (("--mapping", "mapping model file or run folder (default: the shipped one)"),
-                       ("--embedder-weights", "weights of the embedder (default: the shipped ones)"),
-                       ("--latent", "latent model (default: the one the mapping was trained against)")):
-        e.add_argument(flag, default=None, help=text)
-    e.add_argument("--embedder", default=None, choices=EMBEDDERS,
-                   help="embedder backend (default: the one the mapping was trained with)")
     e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
-    e.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
-    e.add_argument("--threads", type=int, help="torch CPU threads")
+    add_generation_arguments(e)
     e.set_defaults(func=_edit)
 
 
