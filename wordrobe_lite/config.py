@@ -23,6 +23,13 @@ PRESETS = ("tiny", "default", "paper")
 FRAME_PRESETS = ("auto", "canonical", "korosteleva", "makehuman", "smpl")
 
 
+def config_differences(saved: dict, now: dict, ignore=()) -> list[str]:
+    """``"field: checkpoint X vs now Y"`` for every field where a checkpoint's saved config differs from ``now``
+    (both as dicts), except the ``ignore`` fields (those a resumed run may change); what resume refuses on."""
+    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
+            if k not in ignore and saved.get(k) != now.get(k)]
+
+
 def fast_mode() -> bool:
     """True when the environment variable ``WORDROBE_FAST`` is set to 1/true/yes (CI sets it)."""
     return os.environ.get("WORDROBE_FAST", "").strip().lower() in {"1", "true", "yes", "on"}

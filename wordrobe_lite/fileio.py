@@ -95,6 +95,13 @@ def write_png(path: str | os.PathLike, image) -> Path:
     return atomic_write_bytes(path, png_bytes(image))
 
 
+def write_figure(path: str | os.PathLike, fig) -> Path:
+    """Atomically write a matplotlib figure as a PNG without a timestamp (the same figure gives the same bytes)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return atomic_write_bytes(path, buf.getvalue())
+
+
 def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> Path:
     """Atomically write a deterministic ``.npz`` (load it with ``np.load``)."""
     return atomic_write_bytes(path, npz_bytes(arrays))

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import fileio
-from ..config import LatentConfig
+from ..config import LatentConfig, config_differences
 from ..paths import ASSETS
 
 CHECKPOINT = "checkpoint.pt"
@@ -103,8 +103,7 @@ def _config_mismatch(saved: dict, config: LatentConfig) -> list[str]:
     # checkpoints older than the ablation switches were trained with their defaults
     defaults = config_to_dict(LatentConfig())
     saved = {**{k: defaults[k] for k in ("stage1_target", "single_stage")}, **LatentConfig.LEGACY_DEFAULTS, **saved}
-    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
-            if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
+    return config_differences(saved, now, RESUMABLE_FIELDS)
 
 
 def _write_metrics(out: Path, history: list[dict]) -> None:
@@ -137,9 +136,7 @@ def plot_loss_curve(history: list[dict], path) -> Path:
     if steps:
         ax.legend(fontsize=8, loc="upper right")
     fig.subplots_adjust(left=0.1, right=0.97, bottom=0.14, top=0.9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return fileio.atomic_write_bytes(path, buf.getvalue())
+    return fileio.write_figure(path, fig)
 
 
 def _save_checkpoint(out: Path, state: dict) -> None:

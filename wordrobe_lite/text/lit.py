@@ -25,7 +25,6 @@ training pool), ``metrics.jsonl`` and ``loss_curve.png``.
 """
 from __future__ import annotations
 
-import io
 import math
 import time
 from dataclasses import dataclass
@@ -34,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import fileio
-from ..config import EmbedderConfig
+from ..config import EmbedderConfig, config_differences
 
 CHECKPOINT = "checkpoint.pt"
 CKPT_FORMAT = "wordrobe_lite.embedder_checkpoint"
@@ -300,15 +299,12 @@ def plot_curve(history: list[dict], path) -> Path:
     ax.set_title("LiT: image tower vs locked MiniLM")
     fig.legend(fontsize=8, loc="center right", bbox_to_anchor=(0.88, 0.55))
     fig.subplots_adjust(left=0.1, right=0.88, bottom=0.15, top=0.9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return fileio.atomic_write_bytes(path, buf.getvalue())
+    return fileio.write_figure(path, fig)
 
 
 def _mismatch(saved: dict, config: EmbedderConfig) -> list[str]:
     now = config.to_dict()
-    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
-            if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
+    return config_differences(saved, now, RESUMABLE_FIELDS)
 
 
 def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, resume: bool = False,

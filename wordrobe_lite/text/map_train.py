@@ -22,14 +22,13 @@ and optimizer state, history, identities of the embedder and the latent model, t
 """
 from __future__ import annotations
 
-import io
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .. import fileio
-from ..config import MappingConfig
+from ..config import MappingConfig, config_differences
 
 CHECKPOINT = "checkpoint.pt"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
@@ -130,15 +129,12 @@ def plot_curve(history: list[dict], path) -> Path:
     ax.set_title("MLP_map training")
     ax.legend(fontsize=7, loc="upper center")
     fig.subplots_adjust(left=0.1, right=0.88, bottom=0.15, top=0.9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return fileio.atomic_write_bytes(path, buf.getvalue())
+    return fileio.write_figure(path, fig)
 
 
 def _mismatch(saved: dict, config: MappingConfig) -> list[str]:
     now = config.to_dict()
-    return [f"{k}: checkpoint {saved.get(k)!r} vs now {now.get(k)!r}" for k in sorted(set(saved) | set(now))
-            if k not in RESUMABLE_FIELDS and saved.get(k) != now.get(k)]
+    return config_differences(saved, now, RESUMABLE_FIELDS)
 
 
 def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0, resume: bool = False,
