@@ -204,3 +204,14 @@ def test_imports_survive_a_resumed_build(built, tmp_path, monkeypatch):
     ds = dataset.make_dataset(root, 2, seed=0, categories=_categories(), workers=1, config=CFG, progress=False)
     assert [e["id"] for e in ds.entries][-1] == "scan_skirt" and len(ds) == 5
     assert dataset.info(root)["sources"] == {"import": 1, "procedural": 4}
+
+
+def test_group_names_stand_for_their_categories():
+    from wordrobe_lite import garments
+
+    assert dataset.resolve_categories(["seen"]) == list(garments.SEEN)
+    assert dataset.resolve_categories(["unseen", "tee"]) == [c for c in garments.CATEGORIES
+                                                           if c in garments.UNSEEN or c == "tee"]
+    assert dataset.resolve_categories(None) == list(garments.CATEGORIES)
+    with pytest.raises(ValueError, match="groups 'seen' and 'unseen'"):
+        dataset.resolve_categories(["tees"])

@@ -28,7 +28,7 @@ def add_parser(subparsers) -> None:
     m.add_argument("--per-category", type=int, required=True, help="garments per category")
     m.add_argument("--seed", type=int, default=0, help="dataset seed")
     m.add_argument("--categories", nargs="+", default=None, metavar="CAT",
-                   help="categories to generate (default: all 19)")
+                   help="categories to generate, or the group names seen / unseen (default: all 19)")
     m.add_argument("--workers", type=int, default=None, help="worker processes (default: min(2, CPUs))")
     m.add_argument("--preset", choices=PRESETS, default="default",
                    help="DataConfig preset: sample counts and coarse-mesh size")

@@ -225,12 +225,32 @@ def write_index(root: Path, seed: int, config: dict, entries: list[dict], extra:
 
 
 # ----------------------------------------------------------------------------------------------- build
+def resolve_categories(categories=None) -> list[str]:
+    """Category names in canonical order; the group names ``"seen"`` and ``"unseen"`` stand for their categories.
+
+    ``None`` is all 19.  Unknown names raise ValueError listing the valid ones.
+    """
+    from .. import garments
+
+    all_cats = list(garments.CATEGORIES)
+    if categories is None:
+        return all_cats
+    groups = {"seen": garments.SEEN, "unseen": garments.UNSEEN}
+    cats = [c for name in categories for c in groups.get(name, (name,))]
+    unknown = [c for c in dict.fromkeys(cats) if c not in all_cats]
+    if unknown or not cats:
+        raise ValueError(f"unknown categories {unknown or cats}; choose from {', '.join(all_cats)} "
+                         "(or the groups 'seen' and 'unseen')")
+    return [c for c in all_cats if c in cats]  # canonical order, independent of how they were given
+
+
 def make_dataset(out, per_category: int, seed: int, categories=None, workers: int | None = None,
                  config: DataConfig = DataConfig(), arm_angle_deg: float = 0.0, progress: bool = True,
                  overwrite: bool = False) -> "Dataset":
     """Build (or resume) a procedural garment dataset with UDF ground truth in ``out``; returns it opened.
 
-    ``per_category`` garments of each of ``categories`` (default: all 19 of `garments.CATEGORIES`), garment
+    ``per_category`` garments of each of ``categories`` (default: all 19 of `garments.CATEGORIES`; the group
+    names ``"seen"`` / ``"unseen"`` stand for their categories, `resolve_categories`), garment
     ``i`` of category ``c`` generated with `garment_seed` ``(seed, c, i)``, in parallel over ``workers``
     processes (default ``min(2, cpu count)``; 1 runs in this process).  Re-running with the same arguments
     skips complete garments; a folder built with another seed/config raises ValueError unless
@@ -242,12 +262,7 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
     per_category = int(per_category)
     if per_category < 1:
         raise ValueError(f"per_category must be >= 1, got {per_category}")
-    all_cats = list(garments.CATEGORIES)
-    cats = all_cats if categories is None else list(dict.fromkeys(categories))
-    unknown = [c for c in cats if c not in all_cats]
-    if unknown or not cats:
-        raise ValueError(f"unknown categories {unknown or cats}; choose from {', '.join(all_cats)}")
-    cats = [c for c in all_cats if c in cats]  # canonical order, independent of how they were given
+    cats = resolve_categories(categories)
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     workers = max(1, int(workers))
