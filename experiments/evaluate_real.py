@@ -111,8 +111,11 @@ def main(argv=None) -> None:
         items = []
         for cat, seed in fresh:
             gt = generate(cat, seed).mesh
-            items += [(f"{cat} (new seed)", gt), ("reconstruction", space.reconstruct(gt, resolution=args.resolution))]
-        gallery(items, args.fresh_png, views=("front", "side"), size=160, ncols=4)
+            items += [(f"{cat} (new seed)", gt), ("encoder", space.reconstruct(gt, resolution=args.resolution))]
+            if args.refine:
+                items.append((f"fitted ({args.refine} steps)", space.reconstruct(gt, resolution=args.resolution,
+                                                                               refine=args.refine)))
+        gallery(items, args.fresh_png, views=("front", "side"), size=160, ncols=6 if args.refine else 4)
 
 
 if __name__ == "__main__":

@@ -37,9 +37,9 @@ def test_fit_lowers_the_heldout_loss_and_is_deterministic(space_and_garment):
     before = [p.detach().clone() for p in space.model.parameters()]
     z0 = space.encode(mesh)
     assert np.array_equal(space.fit(mesh, steps=0), z0)  # 0 steps: the encoder's code
-    z = space.fit(mesh, steps=40)
-    assert np.array_equal(z, space.fit(mesh, steps=40))  # same seed, same code
-    assert not np.array_equal(z, space.fit(mesh, steps=40, seed=1))
+    z = space.fit(mesh, steps=40, guard=False)  # the descent itself (the surface check has its own test)
+    assert np.array_equal(z, space.fit(mesh, steps=40, guard=False))  # same seed, same code
+    assert not np.array_equal(z, space.fit(mesh, steps=40, seed=1, guard=False))
     assert _heldout_loss(space, mesh, z) < _heldout_loss(space, mesh, z0)
     # the decoders are untouched and trainable again afterwards
     assert all(torch_equal(a, p) for a, p in zip(before, space.model.parameters()))
@@ -76,6 +76,23 @@ def test_reconstruct_cli_refine(tiny_latent_run, tmp_path, capsys):
             "--no-preview"]
     assert main(args + ["--refine", "10", "--out", str(tmp_path / "r.obj")]) == 0
     assert len(read_obj(tmp_path / "r.obj").faces) > 100
-    capsys.readouterr()
+    assert "surface check" in capsys.readouterr().out  # the user sees which code was decoded
     assert main(args + ["--refine", "-1", "--out", str(tmp_path / "x.obj")]) == 2
     assert "--refine" in capsys.readouterr().err
+
+
+def test_the_surface_check_keeps_the_encoders_code_when_the_fit_makes_the_surface_worse(space_and_garment):
+    """A fit that lowers L_dist but moves the decoded surface away from the garment must not be used: here a
+    diverging fit (a learning rate 2000x too large) is caught by the surface check and the encoder's code comes back."""
+    from wordrobe_lite.latent.fit import fit_code
+
+    space, mesh = space_and_garment
+    z0 = space.encode(mesh)
+    wild = fit_code(space, mesh, steps=10, lr=60.0, guard=False)
+    assert not np.array_equal(wild.code, z0)
+    guarded = fit_code(space, mesh, steps=10, lr=60.0)
+    assert guarded.check["fitted"] > guarded.check["start"] and guarded.check["kept"] == "start"
+    assert np.array_equal(guarded.code, z0)
+    good = fit_code(space, mesh, steps=40)
+    assert good.check["kept"] == ("fitted" if good.check["fitted"] <= good.check["start"] else "start")
+    assert np.array_equal(good.code, fit_code(space, mesh, steps=40, guard=False).code) == (good.check["kept"] == "fitted")

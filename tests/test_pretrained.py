@@ -1,7 +1,9 @@
 """The shipped default latent space (``wordrobe_lite/assets/latent_default.pt``) against fixed, independent
 baselines on FRESH garments (new seeds, never in any dataset): a constant open cylinder, the decoded mean
 training code, and the reconstructions of the other fresh garments (a reconstruction of A must be closer to A
-than B's reconstruction is).  Thresholds are constants justified below, never read back from ``results/``."""
+than B's reconstruction is), each with the encoder's code (the paper's protocol) and with the code fitted as
+``wordrobe reconstruct --refine 100`` does.  Thresholds are constants justified below, never read back from
+``results/``."""
 from __future__ import annotations
 
 import numpy as np
@@ -37,28 +39,53 @@ OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments
 
 
 @pytest.fixture(scope="module")
-def fresh(pretrained_space, fakes):
-    """Ground truth, reconstruction and errors of each fresh garment, plus both baselines' errors (decoded once)."""
+def baselines(pretrained_space, fakes):
+    """The constant open cylinder of issue 10 (r 0.2 m, y 0.5-1.4 m) and the decoded mean training code."""
+    from wordrobe_lite.geometry.mesh import to_network_mesh
+
+    space = pretrained_space
+    return {"cylinder": to_network_mesh(fakes.cone_tube(0.2, 0.2, 1.4, 0.5, n_theta=48)),
+            "mean": to_network_mesh(space.decode(space.latent_mean, resolution=RESOLUTION))}
+
+
+def _fresh_rows(space, baselines, refine: int):
+    """Ground truth, reconstruction and errors of each fresh garment, plus both baselines' errors."""
     from wordrobe_lite.garments import generate
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.geometry.metrics import chamfer_distance, point_to_surface
     from wordrobe_lite.latent.evaluate import reconstruction_errors
 
-    space = pretrained_space
-    # the constant open cylinder of issue 10 (r 0.2 m, y 0.5-1.4 m) and the decoded mean training code
-    baselines = {"cylinder": to_network_mesh(fakes.cone_tube(0.2, 0.2, 1.4, 0.5, n_theta=48)),
-                 "mean": to_network_mesh(space.decode(space.latent_mean, resolution=RESOLUTION))}
     out = {}
     for group, garments in (("unseen", FRESH_UNSEEN), ("seen", FRESH_SEEN)):
         for cat, seed in garments:
             gt = generate(cat, seed).mesh
-            row, rec, _ = reconstruction_errors(space, gt, resolution=RESOLUTION, seed=0, n_samples=N_SAMPLES)
+            row, rec, _ = reconstruction_errors(space, gt, resolution=RESOLUTION, seed=0, n_samples=N_SAMPLES,
+                                                refine=refine)
             gt_n = to_network_mesh(gt)
             for name, b in baselines.items():
                 row[f"{name}_cd"] = chamfer_distance(b, gt_n, n=N_SAMPLES, seed=0)
                 row[f"{name}_p2s"] = point_to_surface(b, gt_n, n=N_SAMPLES, seed=0)
             out[cat] = dict(row, group=group, gt=gt_n, rec=to_network_mesh(rec))
     return out
+
+
+@pytest.fixture(scope="module")
+def fresh(pretrained_space, baselines):
+    """The encoder's codes (the paper's protocol)."""
+    return _fresh_rows(pretrained_space, baselines, refine=0)
+
+
+#: `wordrobe reconstruct --refine 100`: the encoder's code fitted through the frozen decoders, kept only where the
+#: surface check finds it closer (latent/fit.py).  The shipped model measured (session 11) mean CD 6.7e-4 / P2S
+#: 0.008 on the three fresh unseen garments (59x below the cylinder's CD, 170x below the mean garment's) and 3.1e-4 /
+#: 0.007 on the seen ones, every garment one piece, and no neighbour closer than 2x: the same constants as above
+#: hold here with a wide margin, on both groups.
+FIT_STEPS = 100
+
+
+@pytest.fixture(scope="module")
+def fresh_fitted(pretrained_space, baselines):
+    return _fresh_rows(pretrained_space, baselines, refine=FIT_STEPS)
 
 
 def test_pretrained_loads_small_and_complete(pretrained_space):
@@ -126,12 +153,35 @@ TORN = "issue 10 open: the fresh hooded tee's hood decodes torn off at the neck 
 def test_pretrained_has_no_ghost_parts(fresh, cat):
     """At most one connected component holds more than 1% of a reconstruction's area (the fresh garments are one
     piece each): no detached sleeves or legs."""
+    _assert_one_piece(fresh[cat]["rec"], cat)
+
+
+def _assert_one_piece(rec, cat):
     from wordrobe_lite.geometry.topology import face_components
 
-    rec = fresh[cat]["rec"]
     labels = face_components(rec, "edge")
     area = np.bincount(labels, weights=rec.area_faces)
     assert int((area > 0.01 * area.sum()).sum()) == 1, (cat, sorted(area / area.sum())[-3:])
+
+
+@pytest.mark.parametrize("group", ["unseen", "seen"])
+def test_fitted_reconstruction_beats_the_cylinder_and_the_mean_garment(fresh_fitted, group):
+    """With the code fitted (`--refine 100`), unseen categories too: the goal the encoder alone misses above."""
+    mean = _means(fresh_fitted, group)
+    assert mean["p2s"] < P2S_CEILING[group], mean
+    assert mean["cd"] * BASELINE_FACTOR < mean["cylinder_cd"], mean
+    assert mean["p2s"] * BASELINE_FACTOR < mean["cylinder_p2s"], mean
+    assert mean["cd"] * BASELINE_FACTOR < mean["mean_cd"], mean
+
+
+def test_fitted_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh_fitted):
+    bad = [r for r in _neighbour_ratios(fresh_fitted, ("seen", "unseen")) if r[2] < NEIGHBOUR_FACTOR]
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("cat", [c for c, _ in FRESH_UNSEEN + FRESH_SEEN])
+def test_fitted_reconstruction_has_no_ghost_parts(fresh_fitted, cat):
+    _assert_one_piece(fresh_fitted[cat]["rec"], cat)
 
 
 #: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant, about

@@ -347,3 +347,45 @@ def test_hard_negatives_lie_on_other_garments_with_this_garments_exact_udf(data_
         others = [to_network_mesh(ds.mesh(ts.entries[o], coarse=True)) for o in (0, 1, 2) if o != i]
         d_other = np.minimum(*[unsigned_distance(m, q)[0] for m in others])
         assert np.median(d_other) < 0.03
+
+
+def test_mined_negatives_are_where_the_model_predicts_surface_with_this_garments_exact_udf(data_dir, tmp_path):
+    """Mined negatives: of a uniform pool, the points with the smallest UDF the model predicts under this garment's
+    code, labelled with this garment's exact (clipped) UDF; the model's BatchNorm statistics stay as they were."""
+    from wordrobe_lite.data.dataset import open_dataset
+    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.mesh import to_network_mesh
+    from wordrobe_lite.latent.models import GarmentUDF, logits_to_udf
+    from wordrobe_lite.latent.train import TrainSet
+
+    torch.manual_seed(0)
+    cfg = dataclasses.replace(TINY, queries_per_garment=100, hard_negatives=0, mined_negatives=30, mined_pool=600)
+    ts = TrainSet(data_dir, cfg)
+    model = GarmentUDF.from_config(cfg).train()
+    before = _state(model)
+    b = ts.batch([0, 1, 2], "coarse", seed=0, epoch=0)
+    m = ts.add_mined_negatives(model, b, [0, 1, 2], "coarse", seed=0, epoch=0)
+    _assert_same_state(before, _state(model))             # running statistics untouched
+    assert m["queries"].shape == (3, 130, 3) and torch.equal(m["queries"][:, :100], b["queries"])
+    again = ts.add_mined_negatives(model, b, [0, 1, 2], "coarse", seed=0, epoch=0)
+    assert all(torch.equal(m[k], again[k]) for k in m)
+    ds = open_dataset(data_dir)
+    with torch.no_grad():
+        z = model.encode(b["points"])
+        mined_u = logits_to_udf(model.logits(z, m["queries"][:, 100:], "coarse"), cfg.udf_clip)
+        pool_u = logits_to_udf(model.logits(z, torch.rand(3, 600, 3) * 2 - 1, "coarse"), cfg.udf_clip)
+    for j in range(3):
+        # the mined points are the model's predicted surface: below the pool's 10th percentile of predicted UDF
+        assert float(mined_u[j].max()) <= float(torch.quantile(pool_u[j], 0.1)) + 1e-6
+        mesh = to_network_mesh(ds.mesh(ts.entries[j], coarse=True))
+        d, _ = unsigned_distance(mesh, m["queries"][j, 100:].double().numpy())
+        np.testing.assert_allclose(m["udf"][j, 100:].numpy(), np.minimum(d, 0.1), atol=1e-5)
+    with pytest.raises(ValueError, match="mined_pool"):
+        dataclasses.replace(cfg, mined_pool=10)
+    # a training run with them: finite losses, and the checkpoint's config carries the setting
+    from wordrobe_lite.latent.train import train_latent
+
+    train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, epochs_coarse=1, epochs_fine=1), seed=0,
+                 progress=False)
+    recs = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert all(math.isfinite(r["loss"]) for r in recs if r.get("event") == "step")

@@ -196,12 +196,18 @@ class LatentConfig(_Presets):
     # hard negatives: queries drawn on the surfaces of the OTHER garments of the batch, labelled with this garment's
     # exact UDF computed on the fly; they carve the "ghost" parts (sleeves, legs) a code-blind decoder leaves
     hard_negatives: int = 0                      # such queries per garment per step (on top of queries_per_garment)
+    # mined negatives: of ``mined_pool`` uniform points per garment, the ``mined_negatives`` where the model being
+    # trained currently predicts the smallest UDF under this garment's code, labelled with its exact UDF (online
+    # hard-example mining; the training-time twin of the code fit's predicted-surface queries, latent/fit.py)
+    mined_negatives: int = 0                     # such queries per garment per step (on top of the others)
+    mined_pool: int = 4_096                      # uniform candidates per garment per step they are chosen from
 
     EXTRA_PRESETS = ("ablation",)
     # fields added later, with the value that reproduces what older checkpoints trained
     LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
                        "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0,
-                       "lr_warmup": 0.0, "latent_queue": 0, "latent_consistency": 0.0}
+                       "lr_warmup": 0.0, "latent_queue": 0, "latent_consistency": 0.0,
+                       "mined_negatives": 0, "mined_pool": 4_096}
 
     def __post_init__(self):
         _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
@@ -225,7 +231,10 @@ class LatentConfig(_Presets):
                              "raise batch_size or set latent_estimator='batch'")
         if self.decoder not in DECODERS:
             raise ValueError(f"LatentConfig.decoder must be one of {', '.join(DECODERS)}, got {self.decoder!r}")
-        _at_least(self, 0, "hard_negatives", "latent_queue")
+        _at_least(self, 0, "hard_negatives", "latent_queue", "mined_negatives")
+        if self.mined_negatives and int(self.mined_pool) < int(self.mined_negatives):
+            raise ValueError(f"LatentConfig.mined_pool ({self.mined_pool}) must be at least mined_negatives "
+                             f"({self.mined_negatives}): the mined queries are chosen among the pool")
         if not float(self.latent_consistency) >= 0.0:
             raise ValueError(f"LatentConfig.latent_consistency is a loss weight >= 0, got {self.latent_consistency}")
         if self.decoder == "grid":

@@ -38,7 +38,8 @@ def add_parser(subparsers) -> None:
     e.add_argument("--bf16", action="store_true", help="decode under bfloat16 autocast (faster; recorded in the JSON)")
     e.add_argument("--refine", type=int, default=0, metavar="STEPS",
                    help="fit each garment's code by this many gradient steps through the frozen decoders "
-                        "(LatentSpace.fit) before decoding; 0 = the encoder alone (the paper's protocol)")
+                        "(LatentSpace.fit, with its surface check: the encoder's code is kept where the fitted one decodes "
+                        "farther from the garment) before decoding; 0 = the encoder alone (the paper's protocol)")
     e.add_argument("--threads", type=int, help="torch CPU threads")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_evaluate_latent)

@@ -38,7 +38,8 @@ def add_parser(subparsers) -> None:
     r.add_argument("--refine", type=int, default=0, metavar="STEPS",
                    help="fit the encoder's code to the input by this many steps of gradient descent through the "
                         "frozen decoders before decoding (0 = the encoder alone, the paper's protocol; 100 is a "
-                        "good value: a few seconds, closer fits)")
+                        "good value: a few seconds, closer fits; the fitted code is used only if its decoded "
+                        "surface is closer to the input than the encoder's)")
     r.set_defaults(func=_reconstruct)
 
     s = subparsers.add_parser("sample", help="decode new garments sampled from the latent space",
@@ -123,7 +124,13 @@ def _reconstruct(args) -> int:
     if args.refine < 0:
         raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     if args.refine:
-        z = space.fit(mesh, seed=args.seed, steps=args.refine, level=args.level, progress=True)
+        from ..latent.fit import fit_code
+
+        z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
+        if check:
+            which = "fitted" if check["kept"] == "fitted" else "encoder's"
+            print(f"surface check (chamfer to the input, network units squared): encoder's code "
+                  f"{check['start']:.2e}, fitted code {check['fitted']:.2e}; decoding the {which} code")
     else:
         z = space.encode(mesh, seed=args.seed)
     rec = _decode(space, z, out, args)

@@ -6,9 +6,13 @@ the encoder's code, `fit_code` minimises the training's L_dist (BCE on the clipp
 and the garment's exact UDF at fresh queries drawn like the training ground truth, with the decoders frozen and a
 small Gaussian prior keeping the code near the training codes.  This is how DeepSDF (Park et al., CVPR 2019)
 infers codes, and how DrapeNet (De Luigi et al., CVPR 2023) fits its latent space to observations; WordRobe's
-tables use the encoder alone, so the evaluation reports both (``wordrobe evaluate latent --refine``).
+tables use the encoder alone, so the evaluation reports both (``wordrobe evaluate latent --refine``).  A lower
+loss at the fit's queries is not always a closer surface, so the fit ends with a surface check (`surface_check`)
+and returns the encoder's code where the fitted one decodes farther from the garment.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,6 +34,21 @@ FIT_QUERIES = {"n_surface": 4000, "n_near": (4000, 4000, 4000), "n_uniform": 400
 FIT_NEGATIVES = 4000
 FIT_NEGATIVE_POOL = 100_000
 FIT_NEGATIVES_EVERY = 25
+#: The surface check after a fit: the chamfer distance between points on each code's decoded zero level set
+#: (`evaluate.projected_points` with n = ``FIT_CHECK_POINTS``: up to half as many points, no meshing) and
+#: ``FIT_CHECK_POINTS`` samples of the garment.  L_dist at the fit's
+#: queries can fall while the decoded surface gets worse where queries are sparse (the hooded sleeveless jacket grew
+#: sleeves: encoder CD 78e-4, fitted 173e-4), so the fitted code is kept only when this check says it is closer.
+FIT_CHECK_POINTS = 10_000
+
+
+class FitResult(NamedTuple):
+    """What `fit_code` returns: the code, the loss per step, and the surface check ``{"start", "fitted"}`` (chamfer
+    of each code's decoded surface to the garment, network units squared) with ``"kept"`` naming the code returned."""
+
+    code: np.ndarray
+    losses: list
+    check: dict
 
 
 def prior_precision(cov, floor: float = 0.01) -> np.ndarray:
@@ -55,12 +74,25 @@ def _predicted_surface(model, z, level: str, rng: np.random.Generator, device) -
     return pool[torch.topk(logits, FIT_NEGATIVES).indices.cpu().numpy()]
 
 
+def surface_check(space, z, target_points: np.ndarray, level: str | None = None, seed: int = 0) -> float:
+    """Chamfer distance (squared, network units) between code ``z``'s decoded zero level set, as projected points,
+    and ``target_points`` ``(n, 3)``; infinite when the code decodes no surface."""
+    from ..geometry.metrics import chamfer_points
+    from .evaluate import projected_points
+
+    pts = projected_points(space, z, n=len(target_points), seed=seed, level=level)
+    return chamfer_points(pts, target_points) if len(pts) else float("inf")
+
+
 def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, batch: int = FIT_BATCH,
-             prior: float = FIT_PRIOR, seed: int = 0, level: str | None = None, progress: bool = False):
-    """The code ``(L,)`` whose decoded UDF best fits ``mesh`` (canonical metres), and the loss per step.
+             prior: float = FIT_PRIOR, seed: int = 0, level: str | None = None, progress: bool = False,
+             guard: bool = True) -> FitResult:
+    """The code ``(L,)`` whose decoded UDF best fits ``mesh`` (canonical metres), the loss per step, the check.
 
     ``z0`` is the starting code (default: ``space.encode(mesh, seed)``); ``steps=0`` returns it unchanged.
-    Deterministic for a given ``seed``.  The model's weights are untouched (no gradients are kept for them).
+    ``guard``: return the fitted code only if its decoded surface is closer to ``mesh`` than the starting code's
+    (`surface_check`, ``FIT_CHECK_POINTS`` points), else the starting code: a fit is then never worse than no fit
+    by that measure.  Deterministic for a given ``seed``.  The model's weights are untouched.
     """
     import torch
 
@@ -76,7 +108,7 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     if z_start.shape != (space.config.latent_dim,):
         raise ValueError(f"z0 must have shape ({space.config.latent_dim},), got {z_start.shape}")
     if int(steps) == 0:
-        return z_start.copy(), []
+        return FitResult(z_start.copy(), [], {})
     model, dev = space.model, space.device
     lvl = level or space.level
     mesh_n = to_network_mesh(mesh)
@@ -127,4 +159,13 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
         model.train(was_training)
         if bar is not None:
             bar.close()
-    return z.detach().cpu().numpy().astype(np.float64)[0], history
+    z_fit = z.detach().cpu().numpy().astype(np.float64)[0]
+    if not guard:
+        return FitResult(z_fit, history, {})
+    from ..geometry.mesh import sample_surface
+
+    target = sample_surface(mesh_n, FIT_CHECK_POINTS, int(seed))[0]
+    check = {"start": surface_check(space, z_start, target, lvl, seed),
+             "fitted": surface_check(space, z_fit, target, lvl, seed)}
+    check["kept"] = "fitted" if check["fitted"] <= check["start"] else "start"
+    return FitResult(z_fit if check["kept"] == "fitted" else z_start.copy(), history, check)

@@ -161,15 +161,17 @@ class LatentSpace:
                             resolution=int(resolution), progress=progress, udf_clip=self.model.udf_clip)
         return from_network_mesh(drop_small_parts(mesh, min_part))
 
-    def fit(self, mesh, seed: int = 0, steps: int | None = None, level: str | None = None, progress: bool = False):
+    def fit(self, mesh, seed: int = 0, steps: int | None = None, level: str | None = None, progress: bool = False,
+            guard: bool = True):
         """The encoder's code of ``mesh``, refined by ``steps`` steps of gradient descent through the frozen
         decoders so that the decoded UDF fits the mesh's exact UDF (`wordrobe_lite.latent.fit.fit_code`; default
         ``FIT_STEPS``).  Closes much of the gap between what the encoder finds and what the decoders can
-        represent, at a few seconds per garment."""
+        represent, at a few seconds per garment.  ``guard``: keep the encoder's code when the fitted one decodes
+        a surface farther from the mesh (`fit.surface_check`)."""
         from .fit import FIT_STEPS, fit_code
 
         steps = FIT_STEPS if steps is None else int(steps)
-        return fit_code(self, mesh, steps=steps, seed=seed, level=level, progress=progress)[0]
+        return fit_code(self, mesh, steps=steps, seed=seed, level=level, progress=progress, guard=guard).code
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None, refine: int = 0):
         """Encode then decode a garment mesh (canonical metres in and out); ``refine`` > 0 fits the code first

@@ -116,8 +116,8 @@ class TrainSet:
                                  "with more points (DataConfig.n_points)")
             self.arrays.append({k: np.ascontiguousarray(a[k], dtype=np.float32) for k in keys})
         #: network-unit (vertices, faces) of each garment's target meshes, for the hard negatives' exact UDF
-        self.meshes = {t: [] for t in targets} if config.hard_negatives else {}
-        if config.hard_negatives:
+        self.meshes = {t: [] for t in targets} if (config.hard_negatives or config.mined_negatives) else {}
+        if self.meshes:
             from ..garments.frame import to_network
 
             for e in self.entries:
@@ -175,7 +175,6 @@ class TrainSet:
             out["points2"] = torch.from_numpy(np.stack(pts2))
         return out
 
-
     def _add_hard_negatives(self, indices, target, seed, epoch, salt, qs, us, gs) -> None:
         """Append ``hard_negatives`` queries per garment: points on the *other* garments' surfaces (plus a
         little noise), labelled with this garment's exact UDF (clipped) and gradient."""
@@ -199,6 +198,58 @@ class TrainSet:
             qs[j] = np.concatenate([qs[j], pts.astype(np.float32)])
             us[j] = np.concatenate([us[j], np.minimum(d, UDF_CLIP).astype(np.float32)])
             gs[j] = np.concatenate([gs[j], g.astype(np.float32)])
+
+
+    def add_mined_negatives(self, model, batch: dict, indices, stage: str, seed: int, epoch: int) -> dict:
+        """``batch`` with ``mined_negatives`` more queries per garment: where ``model`` now predicts surface.
+
+        The codes come from a gradient-free encoder pass over the batch's point clouds (BatchNorm running
+        statistics untouched); of ``mined_pool`` uniform points of the cube per garment, those with the smallest
+        predicted UDF at the stage's level join the queries with this garment's exact (clipped) UDF and gradient.
+        Surface the garment really has is labelled ~0 and costs nothing; surface it lacks (a ghost hood or sleeve)
+        is labelled with its true distance, which is what the random queries rarely hit.
+        """
+        import torch
+
+        from ..data.udf import UDF_CLIP, unsigned_distance
+
+        cfg = self.config
+        n, pool_n = int(cfg.mined_negatives), int(cfg.mined_pool)
+        if not n:
+            return batch
+        target, level = stage_target(cfg, stage), stage_level(cfg, stage)
+        ids = [int(i) for i in indices]
+        pools = np.stack([np.random.default_rng([int(seed), 11, STAGES.index(stage), int(epoch), i]).uniform(
+            -1.0, 1.0, (pool_n, 3)) for i in ids]).astype(np.float32)
+        dev = batch["points"].device
+        bns = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+        saved = [(bn.momentum, None if bn.num_batches_tracked is None else bn.num_batches_tracked.clone())
+                 for bn in bns]
+        try:
+            for bn in bns:
+                bn.momentum = 0.0  # a train-mode forward that leaves the running statistics as they are
+            with torch.no_grad():
+                z = model.encode(batch["points"])
+                logits = model.logits(z, torch.from_numpy(pools).to(dev), level)
+        finally:
+            for bn, (m, tracked) in zip(bns, saved):
+                bn.momentum = m
+                if tracked is not None:
+                    bn.num_batches_tracked.copy_(tracked)
+        # the largest logits are the smallest predicted UDFs (u = clip * sigmoid(-logit))
+        top = torch.topk(logits.float(), n, dim=1).indices.cpu().numpy()
+        qs, us, gs = [], [], []
+        for j, i in enumerate(ids):
+            pts = pools[j][top[j]].astype(np.float64)
+            v, f = self.meshes[target][i]
+            d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
+            qs.append(pts.astype(np.float32))
+            us.append(np.minimum(d, UDF_CLIP).astype(np.float32))
+            gs.append(g.astype(np.float32))
+        out = dict(batch)
+        for k, extra in (("queries", qs), ("udf", us), ("grad", gs)):
+            out[k] = torch.cat([batch[k], torch.from_numpy(np.stack(extra)).to(dev)], dim=1)
+        return out
 
 
 # ----------------------------------------------------------------------------------------------- helpers
@@ -475,6 +526,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                         for group in opt.param_groups:
                             group["lr"] = lr
                         b = {k: v.to(device) for k, v in trainset.batch(idx, st, seed, epoch).items()}
+                        b = trainset.add_mined_negatives(model, b, idx, st, seed, epoch)
                         try:
                             vals = training_step(step_module, opt, b, config, st, device, queue)
                         except FloatingPointError as exc:
