@@ -31,9 +31,10 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: on unseen categories the fresh long-sleeved dress decodes without its sleeves (CD 0.029, worse
-#: than the cylinder) and the fresh jumpsuit without sleeves, so neither the cylinder margin nor the neighbour test
-#: holds there yet.  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
+#: Open in issue 10: with the encoder's code the fresh unseen garments decode with ghost pieces off their surface
+#: (the dress and the jumpsuit with a ghost hood: mean P2S 0.025 against the cylinder's 0.061, a 2.4x margin where
+#: 3x is asked; session-11 measurement), and some unseen reconstructions are closer to a neighbour's garment than 2x,
+#: so neither the cylinder margin nor the neighbour test holds there yet (the fitted path below meets both).  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
 #: marker is then removed.
 OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"
 
