@@ -115,7 +115,7 @@ class TrainSet:
                                  f"for n_points = {config.n_points}; use a smaller preset or rebuild the dataset "
                                  "with more points (DataConfig.n_points)")
             self.arrays.append({k: np.ascontiguousarray(a[k], dtype=np.float32) for k in keys})
-        #: network-unit (vertices, faces) of each garment's target meshes, for the hard negatives' exact UDF
+        #: network-unit (vertices, faces) of each garment's target meshes, for the hard and mined negatives' exact UDF
         self.meshes = {t: [] for t in targets} if (config.hard_negatives or config.mined_negatives) else {}
         if self.meshes:
             from ..garments.frame import to_network
@@ -178,8 +178,6 @@ class TrainSet:
     def _add_hard_negatives(self, indices, target, seed, epoch, salt, qs, us, gs) -> None:
         """Append ``hard_negatives`` queries per garment: points on the *other* garments' surfaces (plus a
         little noise), labelled with this garment's exact UDF (clipped) and gradient."""
-        from ..data.udf import UDF_CLIP, unsigned_distance
-
         n = int(self.config.hard_negatives)
         ids = [int(i) for i in indices]
         surf = self.group_sizes[0]
@@ -193,12 +191,18 @@ class TrainSet:
                 src = self.arrays[others[o]][f"{target}_queries"][:surf]
                 pts[m] = src[rng.integers(0, len(src), int(m.sum()))]
             pts += rng.normal(0.0, 0.01, pts.shape)
-            v, f = self.meshes[target][i]
-            d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
+            u, g = self._exact_labels(target, i, pts)
             qs[j] = np.concatenate([qs[j], pts.astype(np.float32)])
-            us[j] = np.concatenate([us[j], np.minimum(d, UDF_CLIP).astype(np.float32)])
-            gs[j] = np.concatenate([gs[j], g.astype(np.float32)])
+            us[j] = np.concatenate([us[j], u])
+            gs[j] = np.concatenate([gs[j], g])
 
+    def _exact_labels(self, target: str, i: int, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Garment ``i``'s exact UDF (clipped) and its gradient at ``pts``, float32: the labels of extra queries."""
+        from ..data.udf import UDF_CLIP, unsigned_distance
+
+        v, f = self.meshes[target][i]
+        d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
+        return np.minimum(d, UDF_CLIP).astype(np.float32), g.astype(np.float32)
 
     def add_mined_negatives(self, model, batch: dict, indices, stage: str, seed: int, epoch: int) -> dict:
         """``batch`` with ``mined_negatives`` more queries per garment: where ``model`` now predicts surface.
@@ -210,8 +214,6 @@ class TrainSet:
         is labelled with its true distance, which is what the random queries rarely hit.
         """
         import torch
-
-        from ..data.udf import UDF_CLIP, unsigned_distance
 
         cfg = self.config
         n, pool_n = int(cfg.mined_negatives), int(cfg.mined_pool)
@@ -241,11 +243,10 @@ class TrainSet:
         qs, us, gs = [], [], []
         for j, i in enumerate(ids):
             pts = pools[j][top[j]].astype(np.float64)
-            v, f = self.meshes[target][i]
-            d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
+            u, g = self._exact_labels(target, i, pts)
             qs.append(pts.astype(np.float32))
-            us.append(np.minimum(d, UDF_CLIP).astype(np.float32))
-            gs.append(g.astype(np.float32))
+            us.append(u)
+            gs.append(g)
         out = dict(batch)
         for k, extra in (("queries", qs), ("udf", us), ("grad", gs)):
             out[k] = torch.cat([batch[k], torch.from_numpy(np.stack(extra)).to(dev)], dim=1)
