@@ -295,6 +295,53 @@ class LatentConfig(_Presets):
 
 
 @dataclass(frozen=True)
+class CycleConfig(_Presets):
+    """The cycle stage: the encoder fine-tuned, decoders frozen, so that decoded surfaces of codes drawn beyond the
+    training garments encode to codes decoding the same UDF, while the training garments keep fitting their exact
+    UDF (`wordrobe_lite.latent.cycle`)."""
+
+    samples: int = 3_000        # synthetic codes (and their decoded surfaces)
+    # how they are drawn: "gaussian" (the training codes' Gaussian at temperature T, below), "analogy" (z_i + z_j -
+    # z_k of three training garments, latent.cycle.analogy_codes) or "mixed" (either, even odds)
+    sampling: str = "analogy"
+    sets: int = 2               # point sets of n_points drawn on each decoded surface
+    t_min: float = 0.3          # codes are drawn from the training codes' Gaussian at temperature T ~ U(t_min, t_max):
+    t_max: float = 2.5          # fitted codes of unseen categories lie 1.5-2.3 standard deviations out
+    steps: int = 1_600          # Adam steps
+    batch_size: int = 8         # training garments AND synthetic garments per step
+    queries: int = 2_048        # UDF queries per garment per step
+    lr: float = 3e-4            # peak learning rate (linear warm-up, cosine decay to 0)
+    warmup: int = 50            # warm-up steps
+    weight: float = 1.0         # weight of the synthetic (cycle) term against the training garments' L_dist
+
+    def __post_init__(self):
+        _at_least(self, 1, "samples", "sets", "steps", "batch_size", "warmup", "queries")
+        if not 0.0 <= float(self.t_min) <= float(self.t_max):
+            raise ValueError(f"CycleConfig needs 0 <= t_min <= t_max, got {self.t_min} and {self.t_max}")
+        if not (float(self.lr) > 0 and float(self.weight) >= 0):
+            raise ValueError(f"CycleConfig needs lr > 0 and weight >= 0, got {self.lr} and {self.weight}")
+        if self.sampling not in ("gaussian", "analogy", "mixed"):
+            raise ValueError(f"CycleConfig.sampling must be 'gaussian', 'analogy' or 'mixed', got {self.sampling!r}")
+        if int(self.samples) < int(self.batch_size):
+            raise ValueError(f"CycleConfig.samples ({self.samples}) must be at least batch_size ({self.batch_size})")
+
+    @classmethod
+    def tiny(cls) -> "CycleConfig":
+        return cls(samples=16, steps=12, batch_size=4, warmup=4, queries=256)
+
+    @classmethod
+    def default(cls) -> "CycleConfig":
+        # the shipped model's encoder (experiments/train_default_model.sh): ~12 min of decoding and ~15 min of
+        # fine-tuning on one core (results/latent_diagnosis.md, session 12)
+        return cls()
+
+    @classmethod
+    def paper(cls) -> "CycleConfig":
+        # not in the paper (WordRobe uses the encoder as trained); the default's recipe
+        return cls()
+
+
+@dataclass(frozen=True)
 class TextureConfig(_Presets):
     """Sizes of the texturing pipeline (`wordrobe_lite.texture.pipeline.texture_mesh`, notebook 04); the
     ``resolution`` argument of `texture_mesh` overrides the texture size."""

@@ -5,7 +5,7 @@
 """
 from __future__ import annotations
 
-from ..config import LatentConfig
+from ..config import CycleConfig, LatentConfig
 from . import group_subparsers
 
 
@@ -41,6 +41,44 @@ def add_parser(subparsers) -> None:
     p.add_argument("--threads", type=int, help="torch CPU threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_train_latent)
+
+    c = sub.add_parser(
+        "cycle", help="fine-tune a latent model's encoder to invert its decoders beyond the training garments",
+        description="The cycle stage (wordrobe_lite.latent.cycle): codes are drawn from the training codes' "
+                    "Gaussian up to temperature t_max, decoded to surface points, and the encoder (decoders frozen) "
+                    "learns to map them back to their codes while every training garment keeps its code. Writes "
+                    "checkpoint.pt, pairs.npz and model.pt into --out; an interrupted run continues with --resume.")
+    c.add_argument("--model", required=True, help="a run folder of `wordrobe train latent` or a model file")
+    c.add_argument("--data", required=True, help="the dataset the model was trained on")
+    c.add_argument("--out", required=True, help="folder for checkpoint.pt, pairs.npz and model.pt")
+    c.add_argument("--preset", default="default", choices=CycleConfig.preset_names(), help="CycleConfig preset")
+    c.add_argument("--steps", type=int, help="fine-tuning steps (default: the preset's)")
+    c.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
+    c.add_argument("--seed", type=int, default=0, help="random seed (same seed, same encoder)")
+    c.add_argument("--threads", type=int, help="torch CPU threads")
+    c.add_argument("--no-progress", action="store_true", help="no progress bars")
+    c.set_defaults(func=_train_cycle)
+
+
+def _train_cycle(args) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    config = CycleConfig.preset(args.preset)
+    if args.steps is not None:
+        config = dataclasses.replace(config, steps=args.steps)
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    from ..latent.cycle import CHECKPOINT, refine_encoder
+
+    if (Path(args.out) / CHECKPOINT).is_file() and not args.resume:
+        raise ValueError(f"{args.out} already holds a cycle run; pass --resume to continue it, or another --out")
+    path = refine_encoder(args.model, args.data, args.out, config, seed=args.seed, resume=True,
+                          progress=not args.no_progress)
+    print(f"encoder refined: {path} (load it with LatentSpace.load, or pass it as the model of any command)")
+    return 0
 
 
 def _train_latent(args) -> int:
