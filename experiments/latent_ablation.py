@@ -208,7 +208,8 @@ def write_markdown(rows: list[dict], path: Path, args, timings: dict) -> None:
                   f"epochs, {default.queries_per_garment} queries per garment, "
                   f"{'bf16' if default.bf16 else 'fp32'}) on the shipped model's dataset "
                   "(`data/default32`: the default DataConfig with 32 garments per category, 312 of them training), "
-                  "seed 0, fp16 weights; made and evaluated by "
+                  "seed 0, fp16 weights, its encoder then fine-tuned by the cycle stage (`wordrobe train cycle`, "
+                  "not part of the ablation); made and evaluated by "
                   "`bash experiments/train_default_model.sh` (4 test garments per category instead of the "
                   "table's 2, so compare orders of magnitude, not digits).",
                   "The mean-garment columns score the decoded mean training code against the same garments: the "

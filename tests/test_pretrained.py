@@ -25,16 +25,18 @@ FRESH_SEEN = (("tee", 900_003), ("pants_straight_sides", 900_004), ("skirt_4_pan
 #: these reject it; the session-5 shipped model measured 0.020 (unseen) and 0.029 (seen): a 2x and 1.5x margin.
 P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 #: The model must beat a constant open cylinder (r 0.2 m, y 0.5-1.4 m; CD 0.015-0.06 and P2S ~0.11 on these
-#: garments) and the decoded mean training code by this factor in mean CD, and the cylinder in mean P2S.  (The
-#: decoded mean garment is a small fragment inside every garment's region, so its P2S, reconstruction -> truth,
-#: is small by construction: only its CD, which also counts what it misses, is a fair baseline.)
+#: garments) and the decoded mean training code by this factor in mean CD, and the cylinder in mean P2S.  (A decoded
+#: mean code can be a small fragment inside every garment's region, as it was before the cycle-stage encoder; its
+#: P2S, reconstruction -> truth, is then small by construction: only its CD, which also counts what it misses, is a
+#: fair baseline.)
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: with the encoder's code the fresh unseen garments decode with ghost pieces off their surface
-#: (the dress and the jumpsuit with a ghost hood: mean P2S 0.025 against the cylinder's 0.061, a 2.4x margin where
-#: 3x is asked; session-11 measurement), and some unseen reconstructions are closer to a neighbour's garment than 2x,
-#: so neither the cylinder margin nor the neighbour test holds there yet (the fitted path below meets both).  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
+#: Open in issue 10: with the encoder's code the fresh unseen garments still decode with parts missing or merged (the
+#: hooded tee drops its hood: mean P2S 0.023 against the cylinder's 0.061, a 2.7x margin where 3x is asked; the
+#: session-12 shipped model with the cycle-stage encoder), and the hooded tee's reconstruction is closer to the dress
+#: than to itself, so neither the cylinder margin nor the neighbour test holds there yet (the fitted path below meets
+#: both).  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
 #: marker is then removed.
 OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"
 
@@ -112,9 +114,7 @@ def _means(fresh, group):
 def test_pretrained_p2s_ceiling_and_mean_garment_baseline(fresh, group):
     mean = _means(fresh, group)
     assert mean["p2s"] < P2S_CEILING[group], mean
-    # unseen categories: 1.5x only (see OPEN_ISSUE); seen categories: the full factor
-    factor = BASELINE_FACTOR if group == "seen" else 1.5
-    assert mean["cd"] * factor < mean["mean_cd"], mean
+    assert mean["cd"] * BASELINE_FACTOR < mean["mean_cd"], mean
 
 
 @pytest.mark.parametrize("group", ["seen", pytest.param("unseen", marks=pytest.mark.xfail(strict=True, reason=OPEN_ISSUE))])
@@ -144,13 +144,7 @@ def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbou
     assert not bad, bad
 
 
-#: Open in issue 10: the session-7 model decodes the fresh hooded tee's hood torn off at the neck (a second piece
-#: with 7.6 % of the area at 128^3): a tear of real geometry, not a ghost, but a defect this test must show.
-TORN = "issue 10 open: the fresh hooded tee's hood decodes torn off at the neck (a second large piece)"
-
-
-@pytest.mark.parametrize("cat", [pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=TORN))
-                                 if c == "tee_hood" else c for c, _ in FRESH_UNSEEN + FRESH_SEEN])
+@pytest.mark.parametrize("cat", [c for c, _ in FRESH_UNSEEN + FRESH_SEEN])
 def test_pretrained_has_no_ghost_parts(fresh, cat):
     """At most one connected component holds more than 1% of a reconstruction's area (the fresh garments are one
     piece each): no detached sleeves or legs."""

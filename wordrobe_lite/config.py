@@ -331,8 +331,8 @@ class CycleConfig(_Presets):
 
     @classmethod
     def default(cls) -> "CycleConfig":
-        # the shipped model's encoder (experiments/train_default_model.sh): ~12 min of decoding and ~15 min of
-        # fine-tuning on one core (results/latent_diagnosis.md, session 12)
+        # the shipped model's encoder (experiments/train_default_model.sh): ~13 min of decoding 3000 analogy
+        # garments and ~28 min of fine-tuning (1.05 s per step) on one core (results/latent_diagnosis.md, session 12)
         return cls()
 
     @classmethod

@@ -18,8 +18,9 @@ weights, config, training-latent statistics, no optimizer state) is made by one 
     bash experiments/train_default_model.sh
 
 which runs ``wordrobe data make --out data/default32 --per-category 32 --seed 0``, ``wordrobe train latent --data
-data/default32 --out runs/latent_default --preset default --seed 0 --threads 2``,
-`wordrobe_lite.latent.checkpoint.export_asset` and the
+data/default32 --out runs/latent_default --preset default --seed 0 --threads 2``, the cycle stage ``wordrobe train
+cycle --model runs/latent_default --data data/default32 --out runs/latent_default/cycle`` (the encoder fine-tuned
+to invert the frozen decoders beyond the training garments, `wordrobe_lite.latent.cycle`) and the
 evaluation committed as ``results/latent_default_{unseen,seen}.json`` (summarised in
 ``results/latent_ablation.md``).
 """
