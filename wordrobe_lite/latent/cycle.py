@@ -235,13 +235,13 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         key += f":{config.sampling}"
     real = _training_garments(data_dir, ids)
     n_pts = int(space.config.n_points)
-    train_codes = _codes(space.model.encoder.eval(), real["points"], n_pts, seed).numpy()
     pairs = None
     if pairs_path.is_file():
         with np.load(pairs_path) as f:
             if str(f["key"]) == key:
                 pairs = {k: f[k] for k in ("z", "points", "t")}
     if pairs is None:
+        train_codes = _codes(space.model.encoder.eval(), real["points"], n_pts, seed).numpy()  # the base encoder's
         pairs = synthesise(space, config, seed, progress, train_codes)
         buf = io.BytesIO()
         np.savez(buf, key=np.array(key), **{k: pairs[k] for k in ("z", "points", "t")})
