@@ -127,3 +127,46 @@ def test_train_cycle_cli_writes_a_model_the_cli_loads(tiny_latent_run, tmp_path,
     ds.mesh(ds.entries[0]).export(mesh)
     assert main(["reconstruct", str(mesh), "--model", str(out / "model.pt"), "--out", str(tmp_path / "r.obj"),
                  "--frame", "canonical", "--units", "m", "--resolution", "32", "--no-preview"]) == 0
+
+
+def test_part_pairs_are_read_from_the_seen_category_names():
+    from wordrobe_lite.garments import SEEN
+    from wordrobe_lite.latent.cycle import part_pairs
+
+    assert sorted(part_pairs(SEEN)) == [("dress_sleeveless", "wb_dress_sleeveless", "wb"),
+                                        ("jacket", "jacket_hood", "hood"), ("tee", "tee_sleeveless", "sleeveless")]
+    assert part_pairs(["tee", "pants_straight_sides", "skirt_2_panels", "skirt_4_panels"]) == []
+
+
+def test_part_analogies_move_one_part_onto_a_garment_that_lacks_it_or_off_one_that_has_it():
+    """With codes that are sums of one vector per word of the category name, every part analogy is the code of a
+    composed category: a base garment plus or minus exactly one part, never a part added twice."""
+    from wordrobe_lite.latent.cycle import part_analogy_codes
+
+    cats = ["jacket", "jacket_hood", "tee", "tee_sleeveless", "pants_straight_sides"] * 3
+    vocab = sorted({w for c in cats for w in c.split("_")})
+    onehot = {w: np.eye(len(vocab))[i] for i, w in enumerate(vocab)}
+    codes = np.stack([sum(onehot[w] for w in c.split("_")) for c in cats])
+    z = part_analogy_codes(codes, cats, 300, np.random.default_rng(0))
+    assert np.allclose(z, np.round(z)) and z.min() >= 0 and z.max() <= 1, "a part was added twice or removed twice"
+    made = {"_".join(w for w, v in zip(vocab, row) if v > 0.5) for row in np.round(z)}
+    assert {"hood_tee", "hood_pants_sides_straight", "jacket_sleeveless", "pants_sides_sleeveless_straight"} <= made
+    again = part_analogy_codes(codes, cats, 300, np.random.default_rng(0))
+    assert np.array_equal(z, again)
+    with pytest.raises(ValueError, match="differ by one part"):
+        part_analogy_codes(codes[:3], ["tee", "pants_straight_sides", "skirt_2_panels"], 4, np.random.default_rng(0))
+
+
+def test_category_part_analogies_move_the_difference_of_category_means():
+    from wordrobe_lite.latent.cycle import part_analogy_codes
+
+    rng = np.random.default_rng(1)
+    cats = ["jacket"] * 4 + ["jacket_hood"] * 4 + ["tee"] * 4
+    codes = rng.standard_normal((12, 5))
+    hood = codes[4:8].mean(0) - codes[:4].mean(0)
+    z = part_analogy_codes(codes, cats, 50, np.random.default_rng(2), delta="category")
+    # every code is a training code plus or minus the hood direction of the category means
+    d = np.minimum(np.abs(z[:, None] - hood - codes[None]).max(-1), np.abs(z[:, None] + hood - codes[None]).max(-1))
+    assert np.allclose(d.min(1), 0)
+    with pytest.raises(ValueError, match="part_delta"):
+        CycleConfig(part_delta="mean")

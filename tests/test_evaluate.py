@@ -45,6 +45,8 @@ def test_evaluate_numbers_schema_and_determinism(trained, fakes):
     assert set(res["per_category"]) == {"skirt_waistband"}
     o = res["overall"]
     assert o["n"] == 2 and o["n_empty"] == 0
+    assert all(g["gt_parts"] == 1 and g["parts"] >= 1 for g in res["garments"])  # a skirt is one piece
+    assert o["n_ghost"] == sum(g["parts"] > 1 for g in res["garments"])
     assert o["cd"] == pytest.approx(np.mean([g["cd"] for g in res["garments"]]))
     assert res["per_category"]["skirt_waistband"]["p2s"] == pytest.approx(o["p2s"])
     it = res["interpolation"]

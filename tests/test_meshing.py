@@ -413,6 +413,22 @@ def test_drop_small_parts_removes_scraps_relative_to_the_largest_part():
     assert len(mesh.faces) == 36                                              # the input is unchanged
 
 
+def test_major_parts_counts_pieces_above_a_share_of_the_total_area():
+    """The ghost-part count of the evaluation: pieces of more than 1 % of the whole area (a scrap below is no part,
+    a detached sleeve is)."""
+    import trimesh
+
+    from wordrobe_lite.geometry.topology import major_parts
+
+    big = trimesh.creation.box(extents=(1.0, 1.0, 1.0))                                  # area 6
+    speck = trimesh.creation.box(extents=(0.05, 0.05, 0.05)).apply_translation((3, 0, 0))  # 0.015: 0.25 %
+    sleeve = trimesh.creation.box(extents=(0.5, 0.5, 0.5)).apply_translation((-3, 0, 0))   # 1.5: 20 %
+    assert major_parts(big) == 1 and major_parts(trimesh.util.concatenate([big, speck])) == 1
+    assert major_parts(trimesh.util.concatenate([big, speck, sleeve])) == 2
+    assert major_parts(trimesh.util.concatenate([big, speck]), share=0.001) == 2
+    assert major_parts(trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=int))) == 0
+
+
 @pytest.mark.parametrize("floor_voxels", [0.0, 0.5])
 def test_vertex_projection_removes_the_floor_bias(floor_voxels):
     """A network's UDF rarely reaches 0; with a floor, marching cubes slides vertices towards edge midpoints (the

@@ -152,11 +152,10 @@ def test_pretrained_has_no_ghost_parts(fresh, cat):
 
 
 def _assert_one_piece(rec, cat):
-    from wordrobe_lite.geometry.topology import face_components
+    from wordrobe_lite.geometry.topology import face_components, major_parts
 
-    labels = face_components(rec, "edge")
-    area = np.bincount(labels, weights=rec.area_faces)
-    assert int((area > 0.01 * area.sum()).sum()) == 1, (cat, sorted(area / area.sum())[-3:])
+    area = np.bincount(face_components(rec, "edge"), weights=rec.area_faces)
+    assert major_parts(rec, 0.01) == 1, (cat, sorted(area / area.sum())[-3:])
 
 
 @pytest.mark.parametrize("group", ["unseen", "seen"])

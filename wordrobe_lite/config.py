@@ -302,8 +302,10 @@ class CycleConfig(_Presets):
 
     samples: int = 3_000        # synthetic codes (and their decoded surfaces)
     # how they are drawn: "gaussian" (the training codes' Gaussian at temperature T, below), "analogy" (z_i + z_j -
-    # z_k of three training garments, latent.cycle.analogy_codes) or "mixed" (either, even odds)
+    # z_k of three training garments, latent.cycle.analogy_codes), "parts" (half analogies, half one part moved onto
+    # or off a garment, latent.cycle.part_analogy_codes) or "mixed" (gaussian or analogy, even odds)
     sampling: str = "analogy"
+    part_delta: str = "pair"    # "parts": the part moved is two garments' difference ("pair") or two categories' means'
     sets: int = 2               # point sets of n_points drawn on each decoded surface
     t_min: float = 0.3          # codes are drawn from the training codes' Gaussian at temperature T ~ U(t_min, t_max):
     t_max: float = 2.5          # fitted codes of unseen categories lie 1.5-2.3 standard deviations out
@@ -320,8 +322,11 @@ class CycleConfig(_Presets):
             raise ValueError(f"CycleConfig needs 0 <= t_min <= t_max, got {self.t_min} and {self.t_max}")
         if not (float(self.lr) > 0 and float(self.weight) >= 0):
             raise ValueError(f"CycleConfig needs lr > 0 and weight >= 0, got {self.lr} and {self.weight}")
-        if self.sampling not in ("gaussian", "analogy", "mixed"):
-            raise ValueError(f"CycleConfig.sampling must be 'gaussian', 'analogy' or 'mixed', got {self.sampling!r}")
+        if self.sampling not in ("gaussian", "analogy", "parts", "mixed"):
+            raise ValueError("CycleConfig.sampling must be 'gaussian', 'analogy', 'parts' or 'mixed', got "
+                             f"{self.sampling!r}")
+        if self.part_delta not in ("pair", "category"):
+            raise ValueError(f"CycleConfig.part_delta must be 'pair' or 'category', got {self.part_delta!r}")
         if int(self.samples) < int(self.batch_size):
             raise ValueError(f"CycleConfig.samples ({self.samples}) must be at least batch_size ({self.batch_size})")
 

@@ -44,15 +44,21 @@ def add_parser(subparsers) -> None:
 
     c = sub.add_parser(
         "cycle", help="fine-tune a latent model's encoder to invert its decoders beyond the training garments",
-        description="The cycle stage (wordrobe_lite.latent.cycle): codes are drawn from the training codes' "
-                    "Gaussian up to temperature t_max, decoded to surface points, and the encoder (decoders frozen) "
-                    "learns to map them back to their codes while every training garment keeps its code. Writes "
+        description="The cycle stage (wordrobe_lite.latent.cycle): codes are drawn beyond the training garments "
+                    "(analogies z_i + z_j - z_k of training codes, parts moved between garments, or the training "
+                    "codes' Gaussian up to temperature t_max), decoded to surface points, and the encoder (decoders "
+                    "frozen) learns to map them to codes that decode the same UDF while every training garment keeps "
+                    "fitting its exact UDF. Writes "
                     "checkpoint.pt, pairs.npz and model.pt into --out; an interrupted run continues with --resume.")
     c.add_argument("--model", required=True, help="a run folder of `wordrobe train latent` or a model file")
     c.add_argument("--data", required=True, help="the dataset the model was trained on")
     c.add_argument("--out", required=True, help="folder for checkpoint.pt, pairs.npz and model.pt")
     c.add_argument("--preset", default="default", choices=CycleConfig.preset_names(), help="CycleConfig preset")
     c.add_argument("--steps", type=int, help="fine-tuning steps (default: the preset's)")
+    c.add_argument("--sampling", choices=("gaussian", "analogy", "parts", "mixed"),
+                   help="how the synthetic codes are drawn (default: the preset's; see CycleConfig)")
+    c.add_argument("--part-delta", choices=("pair", "category"),
+                   help="with --sampling parts: move two garments' difference or two categories' mean difference")
     c.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
     c.add_argument("--seed", type=int, default=0, help="random seed (same seed, same encoder)")
     c.add_argument("--threads", type=int, help="torch CPU threads")
@@ -67,6 +73,10 @@ def _train_cycle(args) -> int:
     config = CycleConfig.preset(args.preset)
     if args.steps is not None:
         config = dataclasses.replace(config, steps=args.steps)
+    if args.sampling is not None:
+        config = dataclasses.replace(config, sampling=args.sampling)
+    if args.part_delta is not None:
+        config = dataclasses.replace(config, part_delta=args.part_delta)
     if args.threads:
         import torch
 

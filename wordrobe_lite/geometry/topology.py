@@ -209,6 +209,19 @@ def n_components(mesh) -> int:
     return int(len(np.unique(face_components(faces, "vertex", len(vertices)))))
 
 
+def major_parts(mesh, share: float = 0.01) -> int:
+    """Number of connected components (through shared edges) holding more than ``share`` of a mesh's area: 1 for
+    a garment in one piece, more when a reconstruction has ghost parts (a detached sleeve or leg; issue 10's
+    criterion with ``share = 0.01``); 0 for an empty mesh."""
+    faces, vertices = _faces_vertices(mesh)
+    if len(faces) == 0:
+        return 0
+    tri = np.asarray(vertices, dtype=np.float64)[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    part = np.bincount(face_components(faces, "edge"), weights=area)
+    return int((part > float(share) * part.sum()).sum())
+
+
 def self_intersections(mesh, max_report: int = 10) -> np.ndarray:
     """Pairs (K, 2) of (edge-owning face, crossed face) where an edge pierces a non-adjacent triangle.
 

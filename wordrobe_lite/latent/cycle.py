@@ -7,9 +7,11 @@ code, the encoder again returns a code as poor as its first one.  The fitted cod
 with sleeves, a jumpsuit) lie 1.5-2.3 standard deviations out, where no training code is: an encoder trained on 312
 garments only ever learned to answer inside their cloud.
 
-What: with the decoders frozen, codes are drawn from the training codes' Gaussian at temperatures up to
-``CycleConfig.t_max`` (`synthesise`), each is decoded to points on its surface (`evaluate.projected_points`, no
-meshing), and the encoder alone is fine-tuned (`refine_encoder`) on two terms of the training's L_dist:
+What: with the decoders frozen, codes are drawn beyond the training garments (`synthesise`, as
+``CycleConfig.sampling`` says: analogies ``z_i + z_j - z_k`` of training codes, `analogy_codes`; one part moved onto
+or off a garment, `part_analogy_codes`; or the training codes' Gaussian at temperatures up to ``t_max``), each is
+decoded to points on its surface (`evaluate.projected_points`, no meshing), and the encoder alone is fine-tuned
+(`refine_encoder`) on two terms of the training's L_dist:
 
 * a decoded surface, encoded, must decode to the same UDF as the code that made it (the frozen decoders under that
   code are the teacher, at queries near the surface and uniform in the cube), and
@@ -76,7 +78,61 @@ def analogy_codes(train_codes: np.ndarray, n: int, rng: np.random.Generator) -> 
     return c[idx[:, 0]] + c[idx[:, 1]] - c[idx[:, 2]]
 
 
-def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False, train_codes=None) -> dict:
+def part_pairs(categories) -> list:
+    """The pairs of categories that differ by one added part, read from their names: ``(without, with, part)``
+    whenever the ``_``-separated words of ``with`` are those of ``without`` plus one (``("jacket", "jacket_hood",
+    "hood")``, ``("tee", "tee_sleeveless", "sleeveless")``, ``("dress_sleeveless", "wb_dress_sleeveless", "wb")``
+    among the seen categories)."""
+    cats = sorted(set(str(c) for c in categories))
+    words = {c: set(c.split("_")) for c in cats}
+    out = []
+    for a in cats:
+        for b in cats:
+            extra = words[b] - words[a]
+            if words[a] < words[b] and len(extra) == 1:
+                out.append((a, b, next(iter(extra))))
+    return out
+
+
+def part_analogy_codes(train_codes: np.ndarray, categories, n: int, rng: np.random.Generator,
+                       delta: str = "pair") -> np.ndarray:
+    """``n`` codes that move one part onto or off another garment: ``z_base + (z_with - z_without)`` for a garment
+    of a `part_pairs` category with the part and one without it (``jacket_hood - jacket``: a hood), added to a garment
+    whose category lacks the part or, with even odds, subtracted from one whose category has it (``tee_sleeveless -
+    tee`` subtracted from a sleeveless dress asks for a dress with sleeves).  ``delta="category"`` moves the
+    difference of the two categories' mean codes instead of two garments' (the part alone, without the two
+    garments' other differences).  Plain `analogy_codes` find such triples rarely (a random difference of two
+    garments changes everything at once); compositions of parts are what the unseen categories are (WordRobe's
+    split of Korosteleva & Lee 2021)."""
+    if delta not in ("pair", "category"):
+        raise ValueError(f"delta must be 'pair' or 'category', got {delta!r}")
+    c = np.asarray(train_codes, dtype=np.float64)
+    cats = np.asarray([str(x) for x in categories])
+    if len(cats) != len(c):
+        raise ValueError(f"part analogies need one category per training code, got {len(cats)} for {len(c)}")
+    pairs = part_pairs(cats)
+    if not pairs:
+        raise ValueError("part analogies need two training categories that differ by one part in their names (e.g. "
+                         "'jacket' and 'jacket_hood'); use CycleConfig.sampling='analogy'")
+    words = [set(x.split("_")) for x in cats]
+    out = np.empty((int(n), c.shape[1]))
+    for i in range(int(n)):
+        without, with_, part = pairs[rng.integers(len(pairs))]
+        a = rng.choice(np.flatnonzero(cats == with_))
+        b = rng.choice(np.flatnonzero(cats == without))
+        d = c[cats == with_].mean(0) - c[cats == without].mean(0) if delta == "category" else c[a] - c[b]
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        has = np.asarray([part in w for w in words])
+        base = np.flatnonzero((has if sign < 0 else ~has) & (np.arange(len(c)) != a) & (np.arange(len(c)) != b))
+        if not len(base):  # every other garment has (or lacks) the part: move it the other way
+            sign = -sign
+            base = np.flatnonzero((has if sign < 0 else ~has) & (np.arange(len(c)) != a) & (np.arange(len(c)) != b))
+        out[i] = c[rng.choice(base)] + sign * d
+    return out
+
+
+def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False, train_codes=None,
+               train_categories=None) -> dict:
     """Synthetic pairs ``{"z": (S, L), "points": (S, sets, N, 3) float32, "t": (S,), "tried": int}``: codes drawn
     as ``config.sampling`` says (`sample_codes` at temperature ``t``; `analogy_codes` of ``train_codes``, ``t`` =
     0; "mixed": each code either way with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
@@ -98,7 +154,11 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
             if tried > 10 * int(config.samples) + 100:
                 raise RuntimeError(f"only {len(zs)} of {tried} sampled codes decode a surface: the model decodes "
                                    "almost nothing; lower CycleConfig.t_max or train the latent space longer")
-            if config.sampling == "analogy" or (config.sampling == "mixed" and rng.random() < 0.5):
+            if config.sampling == "parts" and rng.random() < 0.5:
+                if train_codes is None or train_categories is None:
+                    raise ValueError("CycleConfig.sampling = 'parts' needs the training codes and their categories")
+                z, t = part_analogy_codes(train_codes, train_categories, 1, rng, config.part_delta), np.zeros(1)
+            elif config.sampling in ("analogy", "parts") or (config.sampling == "mixed" and rng.random() < 0.5):
                 if train_codes is None:
                     raise ValueError(f"CycleConfig.sampling = {config.sampling!r} needs the training codes")
                 z, t = analogy_codes(train_codes, 1, rng), np.zeros(1)
@@ -137,7 +197,8 @@ def _training_garments(data_dir, ids) -> dict:
         points.append(a["points"].astype(np.float32))
         queries.append(a["fine_queries"].astype(np.float32))
         udf.append(a["fine_udf"].astype(np.float32))
-    return {"points": np.stack(points), "queries": queries, "udf": udf}
+    return {"points": np.stack(points), "queries": queries, "udf": udf,
+            "categories": [str(have[i]["category"]) for i in ids]}
 
 
 def synthetic_queries(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -221,7 +282,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     ckpt = None
     if (out / CHECKPOINT).is_file():
         ckpt = torch.load(out / CHECKPOINT, map_location="cpu", weights_only=False)
-        diff = [k for k in want if ckpt.get(k) != want[k]]
+        saved = dict(ckpt, config=CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict())
+        diff = [k for k in want if saved.get(k) != want[k]]  # (a checkpoint older than a config field resumes)
         if diff:
             raise ValueError(f"{out} holds a cycle run of another {', '.join(diff)}; choose another --out folder")
         if not resume:
@@ -233,6 +295,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     key = f"{base_sha}:{config.samples}:{config.sets}:{config.t_min}:{config.t_max}:{seed}"
     if config.sampling != "gaussian":
         key += f":{config.sampling}"
+    if config.sampling == "parts" and config.part_delta != "pair":
+        key += f":{config.part_delta}"
     real = _training_garments(data_dir, ids)
     n_pts = int(space.config.n_points)
     pairs = None
@@ -242,7 +306,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
                 pairs = {k: f[k] for k in ("z", "points", "t")}
     if pairs is None:
         train_codes = _codes(space.model.encoder.eval(), real["points"], n_pts, seed).numpy()  # the base encoder's
-        pairs = synthesise(space, config, seed, progress, train_codes)
+        pairs = synthesise(space, config, seed, progress, train_codes, real["categories"])
         buf = io.BytesIO()
         np.savez(buf, key=np.array(key), **{k: pairs[k] for k in ("z", "points", "t")})
         fileio.atomic_write_bytes(pairs_path, buf.getvalue())

@@ -108,7 +108,9 @@ def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None 
 def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_samples: int = 20_000,
                           level: str | None = None, method: str = "mesh",
                           refine: int = 0) -> tuple[dict, object, np.ndarray]:
-    """Encode and decode one garment mesh (canonical metres): ``({"cd", "p2s", "faces"}, decoded, z)``.
+    """Encode and decode one garment mesh (canonical metres): ``({"cd", "p2s", "faces", ...}, decoded, z)``; the
+    mesh method adds ``parts`` and ``gt_parts``, the pieces of more than 1 % of the area (`topology.major_parts`)
+    of the reconstruction and of the ground truth.
 
     ``refine`` > 0 fits the encoder's code to the mesh by that many steps first (`LatentSpace.fit`).
 
@@ -133,8 +135,12 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
             row["cd"] = chamfer_points(pts, g)
             row["p2s"] = float(np.mean(unsigned_distance(gt_n, pts)[0]))
         return row, pts, z
+    from ..geometry.topology import major_parts
+
     rec = space.decode(z, resolution=resolution, level=level)
-    row = {"faces": int(len(rec.faces)), "cd": None, "p2s": None}
+    # pieces of more than 1 % of the area, of the reconstruction and of the ground truth (ghost parts: more)
+    row = {"faces": int(len(rec.faces)), "cd": None, "p2s": None, "parts": major_parts(rec),
+           "gt_parts": major_parts(mesh)}
     if len(rec.faces):
         rec_n, gt_n = _network(rec), _network(mesh)
         row["cd"] = chamfer_distance(rec_n, gt_n, n=n_samples, seed=seed)
@@ -267,7 +273,9 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
         "units": {"cd": "squared network units (x 1e4 in the paper's tables)", "p2s": "network units",
                   "delta_area": "fraction", "delta_vol": "fraction"},
         "overall": {"cd": _mean(g["cd"] for g in garments), "p2s": _mean(g["p2s"] for g in garments),
-                    "n": len(garments), "n_empty": sum(g["faces"] == 0 for g in garments)},
+                    "n": len(garments), "n_empty": sum(g["faces"] == 0 for g in garments),
+                    # reconstructions in more pieces (of > 1 % of the area) than their ground truth (mesh method)
+                    "n_ghost": (sum(g["parts"] > g["gt_parts"] for g in garments) if method == "mesh" else None)},
         # the same garments against the decoded mean training code (mesh method only; None otherwise)
         "mean_garment": {"cd": _mean(g.get("mean_cd") for g in garments),
                          "p2s": _mean(g.get("mean_p2s") for g in garments)},
