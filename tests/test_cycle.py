@@ -153,6 +153,8 @@ def test_part_analogies_move_one_part_onto_a_garment_that_lacks_it_or_off_one_th
     assert {"hood_tee", "hood_pants_sides_straight", "jacket_sleeveless", "pants_sides_sleeveless_straight"} <= made
     again = part_analogy_codes(codes, cats, 300, np.random.default_rng(0))
     assert np.array_equal(z, again)
+    with pytest.raises(ValueError, match="besides the two"):
+        part_analogy_codes(codes[:2], ["jacket", "jacket_hood"], 4, np.random.default_rng(0))
     with pytest.raises(ValueError, match="differ by one part"):
         part_analogy_codes(codes[:3], ["tee", "pants_straight_sides", "skirt_2_panels"], 4, np.random.default_rng(0))
 

@@ -123,10 +123,14 @@ def part_analogy_codes(train_codes: np.ndarray, categories, n: int, rng: np.rand
         d = c[cats == with_].mean(0) - c[cats == without].mean(0) if delta == "category" else c[a] - c[b]
         sign = 1.0 if rng.random() < 0.5 else -1.0
         has = np.asarray([part in w for w in words])
-        base = np.flatnonzero((has if sign < 0 else ~has) & (np.arange(len(c)) != a) & (np.arange(len(c)) != b))
+        others = (np.arange(len(c)) != a) & (np.arange(len(c)) != b)
+        base = np.flatnonzero((has if sign < 0 else ~has) & others)
         if not len(base):  # every other garment has (or lacks) the part: move it the other way
             sign = -sign
-            base = np.flatnonzero((has if sign < 0 else ~has) & (np.arange(len(c)) != a) & (np.arange(len(c)) != b))
+            base = np.flatnonzero((has if sign < 0 else ~has) & others)
+        if not len(base):
+            raise ValueError("part analogies need training garments besides the two that give the part; use "
+                             "CycleConfig.sampling='analogy' on so few garments")
         out[i] = c[rng.choice(base)] + sign * d
     return out
 
