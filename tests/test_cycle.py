@@ -97,6 +97,23 @@ def test_cycle_resumes_after_an_interruption_to_the_same_encoder(cycled, tmp_pat
     assert all(torch.equal(a[k], b[k]) for k in a), "the resumed run differs from the uninterrupted one"
 
 
+def test_a_checkpoint_written_before_a_config_field_existed_still_resumes(cycled, tmp_path):
+    """Cycle runs started by an older wordrobe_lite (no ``part_delta`` in their saved config) continue, not refuse."""
+    import shutil
+
+    from wordrobe_lite.latent.cycle import CHECKPOINT, refine_encoder
+
+    data, run, out, path = cycled
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    ckpt = torch.load(old / CHECKPOINT, weights_only=False)
+    del ckpt["config"]["part_delta"]
+    torch.save(ckpt, old / CHECKPOINT)
+    again = refine_encoder(run, data, old, CFG, seed=0, progress=False)
+    a, b = _state(path), _state(again)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_cycle_errors_name_the_problem(cycled, tmp_path):
     from wordrobe_lite.latent.cycle import refine_encoder
 

@@ -139,7 +139,8 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
                train_categories=None) -> dict:
     """Synthetic pairs ``{"z": (S, L), "points": (S, sets, N, 3) float32, "t": (S,), "tried": int}``: codes drawn
     as ``config.sampling`` says (`sample_codes` at temperature ``t``; `analogy_codes` of ``train_codes``, ``t`` =
-    0; "mixed": each code either way with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
+    0; "parts": half of them `part_analogy_codes` of ``train_codes`` and their ``train_categories``; "mixed":
+    Gaussian or analogy with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
     their decoded surfaces.  A code whose surface yields fewer than N/2 points (an almost empty decoding) is
     skipped and another drawn.  Same space, config, codes and seed: same pairs."""
     from .evaluate import projected_points
