@@ -33,7 +33,7 @@ BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
 #: Open in issue 10: with the encoder's code the fresh unseen garments still decode as nearly one long-sleeved top
-#: (the dress and the jumpsuit too short, with hood scraps, P2S 0.032 / 0.026 against the cylinder's 0.043 / 0.035;
+#: (the dress and the jumpsuit with a hood they do not have, P2S 0.032 / 0.026 against the cylinder's 0.043 / 0.035;
 #: the hooded tee without its hood): mean P2S 0.023 against the cylinder's 0.061, a 2.7x margin where 3x is asked,
 #: and the three reconstructions are closer to each other's garments than 2x (session-12 shipped model with the
 #: cycle-stage encoder; results/latent_diagnosis.md, session 13), so neither the cylinder margin nor the neighbour
