@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import compact as _compact
+from .mesh import compact as _compact, face_areas
 
 
 def _faces_vertices(mesh_or_faces, vertices=None):
@@ -193,9 +193,7 @@ def drop_small_parts(mesh, share: float):
     if len(f) == 0 or share <= 0:
         return mesh
     label = face_components(f, "vertex", len(v))
-    tri = v[f]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    part = np.bincount(label, weights=area)
+    part = np.bincount(label, weights=face_areas(v, f))
     keep = part[label] >= float(share) * part.max()
     if keep.all():
         return mesh
@@ -216,9 +214,7 @@ def major_parts(mesh, share: float = 0.01) -> int:
     faces, vertices = _faces_vertices(mesh)
     if len(faces) == 0:
         return 0
-    tri = np.asarray(vertices, dtype=np.float64)[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    part = np.bincount(face_components(faces, "edge"), weights=area)
+    part = np.bincount(face_components(faces, "edge"), weights=face_areas(np.asarray(vertices, np.float64), faces))
     return int((part > float(share) * part.sum()).sum())
 
 

@@ -114,7 +114,8 @@ def part_analogy_codes(train_codes: np.ndarray, categories, n: int, rng: np.rand
     if not pairs:
         raise ValueError("part analogies need two training categories that differ by one part in their names (e.g. "
                          "'jacket' and 'jacket_hood'); use CycleConfig.sampling='analogy'")
-    words = [set(x.split("_")) for x in cats]
+    has_part = {part: np.asarray([part in x.split("_") for x in cats]) for _, _, part in pairs}
+    idx = np.arange(len(c))
     out = np.empty((int(n), c.shape[1]))
     for i in range(int(n)):
         without, with_, part = pairs[rng.integers(len(pairs))]
@@ -122,8 +123,8 @@ def part_analogy_codes(train_codes: np.ndarray, categories, n: int, rng: np.rand
         b = rng.choice(np.flatnonzero(cats == without))
         d = c[cats == with_].mean(0) - c[cats == without].mean(0) if delta == "category" else c[a] - c[b]
         sign = 1.0 if rng.random() < 0.5 else -1.0
-        has = np.asarray([part in w for w in words])
-        others = (np.arange(len(c)) != a) & (np.arange(len(c)) != b)
+        has = has_part[part]
+        others = (idx != a) & (idx != b)
         base = np.flatnonzero((has if sign < 0 else ~has) & others)
         if not len(base):  # every other garment has (or lacks) the part: move it the other way
             sign = -sign
