@@ -189,3 +189,31 @@ def test_category_part_analogies_move_the_difference_of_category_means():
     assert np.allclose(d.min(1), 0)
     with pytest.raises(ValueError, match="part_delta"):
         CycleConfig(part_delta="mean")
+
+
+def test_a_residual_encoder_head_starts_as_the_old_encoder_trains_and_ships_in_the_model_file(cycled, tmp_path):
+    """`CycleConfig.head`: the encoder gets a residual MLP head whose last layer starts at zero (the codes are
+    those of the base encoder until it trains); the cycle stage trains it, and the exported model file records it
+    (`LatentConfig.encoder_head`) so that `LatentSpace.load` rebuilds the same encoder."""
+    from wordrobe_lite.latent import LatentSpace
+    from wordrobe_lite.latent.cycle import _add_head, refine_encoder
+
+    data, run, out, path = cycled
+    base = LatentSpace.load(out / "base_model.pt")
+    pts = np.random.default_rng(0).uniform(-0.5, 0.5, (2, base.config.n_points, 3))
+    z_base = base.encode_points(pts)
+    _add_head(base.model, base.config, 16, seed=0)
+    base.model.eval()
+    assert base.model.encoder.head_in is not None
+    np.testing.assert_array_equal(base.encode_points(pts), z_base)  # a zero head changes nothing
+
+    cfg = dataclasses.replace(CFG, head=16)
+    headed = LatentSpace.load(refine_encoder(run, data, tmp_path / "h", cfg, seed=0, progress=False))
+    assert headed.config.encoder_head == 16 and headed.model.encoder.head_in.out_features == 16
+    assert float(headed.model.encoder.head_out[-1].weight.detach().abs().max()) > 0, "the head did not train"
+    again = LatentSpace.load(refine_encoder(run, data, tmp_path / "h2", cfg, seed=0, progress=False))
+    np.testing.assert_array_equal(headed.encode_points(pts), again.encode_points(pts))  # deterministic
+    plain = LatentSpace.load(path)
+    assert plain.config.encoder_head == 0 and plain.model.encoder.head_in is None
+    with pytest.raises(ValueError, match="head"):
+        CycleConfig(head=-1)

@@ -144,6 +144,8 @@ class LatentConfig(_Presets):
     n_points: int = 1_024                        # encoder point cloud per garment (subsampled each step)
     k: int = 10                                  # neighbours of the static kNN graph (DrapeNet: 20)
     encoder_widths: tuple = (64, 64, 128, 256)   # EdgeConv widths (DGCNN)
+    encoder_head: int = 0                        # width of a residual MLP head on the pooled code (0: the paper's
+                                                 # linear readout; added by the cycle stage, CycleConfig.head)
     latent_norm: bool = True                     # BatchNorm (no affine) on the pooled code (models.DGCNNEncoder);
                                                  # needs batches of >= 6 garments (tiny() turns it off)
     decoder_width: int = 256                     # width of the residual CBN MLPs (DrapeNet: 512)
@@ -207,7 +209,7 @@ class LatentConfig(_Presets):
     LEGACY_DEFAULTS = {"latent_norm": False, "query_mix": [], "lr_schedule": "constant", "bn_calibration_every": 1,
                        "latent_estimator": "batch", "decoder": "cbn", "hard_negatives": 0,
                        "lr_warmup": 0.0, "latent_queue": 0, "latent_consistency": 0.0,
-                       "mined_negatives": 0, "mined_pool": 4_096}
+                       "mined_negatives": 0, "mined_pool": 4_096, "encoder_head": 0}
 
     def __post_init__(self):
         _at_least(self, 1, "latent_dim", "n_points", "k", "decoder_width", "decoder_blocks", "batch_size",
@@ -231,7 +233,7 @@ class LatentConfig(_Presets):
                              "raise batch_size or set latent_estimator='batch'")
         if self.decoder not in DECODERS:
             raise ValueError(f"LatentConfig.decoder must be one of {', '.join(DECODERS)}, got {self.decoder!r}")
-        _at_least(self, 0, "hard_negatives", "latent_queue", "mined_negatives")
+        _at_least(self, 0, "hard_negatives", "latent_queue", "mined_negatives", "encoder_head")
         if self.mined_negatives and int(self.mined_pool) < int(self.mined_negatives):
             raise ValueError(f"LatentConfig.mined_pool ({self.mined_pool}) must be at least mined_negatives "
                              f"({self.mined_negatives}): the mined queries are chosen among the pool")
@@ -315,9 +317,12 @@ class CycleConfig(_Presets):
     lr: float = 3e-4            # peak learning rate (linear warm-up, cosine decay to 0)
     warmup: int = 50            # warm-up steps
     weight: float = 1.0         # weight of the synthetic (cycle) term against the training garments' L_dist
+    head: int = 0               # > 0: give the encoder a residual MLP head of this width first (LatentConfig.encoder_head;
+                                # kept if the model already has one), trained with the rest of the encoder
 
     def __post_init__(self):
         _at_least(self, 1, "samples", "sets", "steps", "batch_size", "warmup", "queries")
+        _at_least(self, 0, "head")
         if not 0.0 <= float(self.t_min) <= float(self.t_max):
             raise ValueError(f"CycleConfig needs 0 <= t_min <= t_max, got {self.t_min} and {self.t_max}")
         if not (float(self.lr) > 0 and float(self.weight) >= 0):

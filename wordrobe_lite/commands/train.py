@@ -59,6 +59,8 @@ def add_parser(subparsers) -> None:
                    help="how the synthetic codes are drawn (default: the preset's; see CycleConfig)")
     c.add_argument("--part-delta", choices=("pair", "category"),
                    help="with --sampling parts: move two garments' difference or two categories' mean difference")
+    c.add_argument("--head", type=int, metavar="WIDTH",
+                   help="give the encoder a residual MLP head of this width first (0: none; default: the preset's)")
     c.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
     c.add_argument("--seed", type=int, default=0, help="random seed (same seed, same encoder)")
     c.add_argument("--threads", type=int, help="torch CPU threads")
@@ -77,6 +79,8 @@ def _train_cycle(args) -> int:
         config = dataclasses.replace(config, sampling=args.sampling)
     if args.part_delta is not None:
         config = dataclasses.replace(config, part_delta=args.part_delta)
+    if args.head is not None:
+        config = dataclasses.replace(config, head=args.head)
     if args.threads:
         import torch
 

@@ -256,6 +256,22 @@ def _latent_stats(encoder, real: np.ndarray, n_pts: int, seed: int) -> dict:
     return {"mean": z.mean(0), "cov": torch.cov(z.t()), "n": len(z)}
 
 
+def _add_head(net, latent_config, width: int, seed: int) -> None:
+    """Replace ``net``'s encoder by the same encoder with a residual MLP head of ``width`` (`models.DGCNNEncoder`;
+    seeded): its last layer is zero, so the codes are unchanged until the head is trained."""
+    import torch
+
+    from .models import DGCNNEncoder
+
+    old = net.encoder
+    torch.manual_seed(int(seed))
+    new = DGCNNEncoder(int(latent_config.latent_dim), int(latent_config.k), tuple(latent_config.encoder_widths),
+                       bool(latent_config.latent_norm), int(width))
+    missing, unexpected = new.load_state_dict(old.state_dict(), strict=False)
+    assert not unexpected and all(k.startswith(("head_in.", "head_out.")) for k in missing), (missing, unexpected)
+    net.encoder = new.to(next(old.parameters()).device)
+
+
 def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed: int = 0, resume: bool = True,
                    progress: bool = True) -> Path:
     """Fine-tune the encoder of ``model`` (a run folder or model file, e.g. the shipped asset) as the module
@@ -322,6 +338,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     from .models import logits_to_udf
 
     net = space.model
+    if int(config.head) and net.encoder.head_in is None:
+        _add_head(net, space.config, int(config.head), seed)
     net.eval()  # BatchNorm keeps its running statistics: only the encoder's weights move
     for p in net.parameters():
         p.requires_grad_(False)
@@ -400,6 +418,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     dtype = next(v.dtype for k, v in asset["model"].items() if k.startswith("encoder.") and v.is_floating_point())
     for k, v in enc.state_dict().items():
         asset["model"]["encoder." + k] = (v.to(dtype) if v.is_floating_point() else v).clone()
+    if enc.head_in is not None:
+        asset["config"] = dict(asset["config"], encoder_head=int(enc.head_in.out_features))
     asset["latent_stats"] = _latent_stats(enc, real["points"], n_pts, seed)
     last = history[-1] if history else {}
     asset["info"] = dict(asset.get("info") or {}, encoder_cycle={

@@ -203,12 +203,24 @@ class DGCNNEncoder(nn.Module):
     """Point cloud ``(B, N, 3)`` -> latent ``(B, latent_dim)`` (DrapeNet's DGCNN with a static graph)."""
 
     def __init__(self, latent_dim: int = 32, k: int = 20, widths: tuple = (64, 64, 128, 256),
-                 latent_norm: bool = False):
+                 latent_norm: bool = False, head: int = 0):
         super().__init__()
         self.k = int(k)
         dims = (3,) + tuple(int(w) for w in widths)
         self.convs = nn.ModuleList(EdgeConv(a, b) for a, b in zip(dims[:-1], dims[1:]))
         self.to_latent = nn.Linear(sum(dims[1:]), latent_dim)
+        # Optional residual MLP head of width ``head`` (not in DrapeNet): per-point features -> Linear ->
+        # LeakyReLU -> max pool -> MLP, added to the pooled code.  The paper's readout makes each code dimension
+        # the max over points of ONE linear function of the point features, which cannot express "a hood AND a
+        # long hem"; the head can.  Its last layer starts at zero, so adding it to a trained encoder changes
+        # nothing until it is trained (the cycle stage, `CycleConfig.head`).
+        self.head_in = self.head_out = None
+        if int(head) > 0:
+            self.head_in = nn.Linear(sum(dims[1:]), int(head))
+            self.head_out = nn.Sequential(nn.Linear(int(head), int(head)), nn.LeakyReLU(0.2),
+                                          nn.Linear(int(head), latent_dim))
+            nn.init.zeros_(self.head_out[-1].weight)
+            nn.init.zeros_(self.head_out[-1].bias)
         # Optional BatchNorm (no affine) on the pooled code.  The max pool leaves a large common offset and a
         # small spread between garments (std ~0.3 per dimension here); normalised codes let the CBN decoders
         # tell garments apart much sooner (a short CPU training otherwise decodes the "mean garment").  Not
@@ -221,16 +233,23 @@ class DGCNNEncoder(nn.Module):
         for conv in self.convs:
             x = conv(x, graph)
             feats.append(x)
-        # to_latent of the concatenated features, as one product per layer (no (B, N, sum of widths) copy)
-        w, cols = self.to_latent.weight, 0
-        h = self.to_latent.bias
-        for f in feats:
-            h = h + f @ w[:, cols:cols + f.shape[-1]].t()
-            cols += f.shape[-1]
-        z = h.amax(dim=1)
+        z = _per_point_linear(self.to_latent, feats).amax(dim=1)
+        if self.head_in is not None:
+            z = z + self.head_out(F.leaky_relu(_per_point_linear(self.head_in, feats), 0.2).amax(dim=1))
         if self.latent_norm is not None and (z.shape[0] > 1 or not self.training):
             z = self.latent_norm(z.float())
         return z
+
+
+def _per_point_linear(linear: nn.Linear, feats: list) -> torch.Tensor:
+    """``linear`` of the concatenated per-point features ``feats``, as one product per layer (no (B, N, sum of
+    widths) copy)."""
+    w, cols = linear.weight, 0
+    h = linear.bias
+    for f in feats:
+        h = h + f @ w[:, cols:cols + f.shape[-1]].t()
+        cols += f.shape[-1]
+    return h
 
 
 class PositionalEncoding(nn.Module):
@@ -373,10 +392,10 @@ class GarmentUDF(nn.Module):
 
     def __init__(self, latent_dim: int = 32, k: int = 20, encoder_widths: tuple = (64, 64, 128, 256),
                  decoder_width: int = 512, decoder_blocks: int = 5, n_freqs: int = 10, udf_clip: float = 0.1,
-                 latent_norm: bool = False, decoder: str = "cbn", grid: dict | None = None):
+                 latent_norm: bool = False, decoder: str = "cbn", grid: dict | None = None, encoder_head: int = 0):
         super().__init__()
         self.latent_dim, self.udf_clip = int(latent_dim), float(udf_clip)
-        self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths, latent_norm)
+        self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths, latent_norm, encoder_head)
         self.decoder_kind = decoder
         if decoder == "cbn":
             self.coarse = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs)
@@ -401,7 +420,7 @@ class GarmentUDF(nn.Module):
                     "n_freqs": config.grid_freqs}
         return cls(config.latent_dim, config.k, tuple(config.encoder_widths), config.decoder_width,
                    config.decoder_blocks, config.n_freqs, config.udf_clip, bool(getattr(config, "latent_norm", False)),
-                   decoder, grid)
+                   decoder, grid, int(getattr(config, "encoder_head", 0)))
 
     def encode(self, points: torch.Tensor) -> torch.Tensor:
         """Point clouds ``(B, N, 3)`` in network units -> latents ``(B, latent_dim)``."""
