@@ -3,7 +3,8 @@
 # the default DataConfig preset with 32 garments per category (608 garments, 2.8 GB, ~8 min with 2 workers; the
 # 312 training garments of the 12 seen categories), the default LatentConfig preset (grid decoder, hard negatives,
 # L_latent over a code queue, L_consist, 60 + 6 epochs: ~2600 steps, about 35-50 minutes on a 2-core 2 GHz Xeon), the
-# cycle stage on the exported fp16 model (CycleConfig.default(): analogy garments, 1600 steps), and the
+# cycle stage on the exported fp16 model (CycleConfig.default(): analogy garments, 1600 steps), a second cycle
+# round that adds a residual MLP head to the encoder (--head 256), and the
 # committed evaluations at MeshUDF resolution 128: results/latent_default_{unseen,seen}.json (4 test garments per
 # category) and results/latent_default_real.json (the real garments of ../shared/real_garments, when present).
 # Re-running resumes every step.  Why this recipe: results/latent_diagnosis.md.
@@ -17,10 +18,16 @@ wordrobe data make --out "$DATA" --per-category 32 --seed 0 --preset default --w
 if [ -f "$RUN/checkpoint.pt" ]; then RESUME=--resume; else RESUME=; fi
 wordrobe train latent --data "$DATA" --out "$RUN" --preset default --seed 0 --threads "$THREADS" $RESUME
 # the cycle stage (wordrobe_lite/latent/cycle.py): the encoder alone fine-tuned, decoders frozen, to invert decoded
-# analogy garments z_i + z_j - z_k (~12 min of decoding + ~25 min of fine-tuning on one core); its model.pt ships
+# analogy garments z_i + z_j - z_k (~12 min of decoding + ~25 min of fine-tuning on one core)
 if [ -f "$RUN/cycle/checkpoint.pt" ]; then CRESUME=--resume; else CRESUME=; fi
 wordrobe train cycle --model "$RUN" --data "$DATA" --out "$RUN/cycle" --preset default --seed 0 --threads "$THREADS" $CRESUME
-cp "$RUN/cycle/model.pt" wordrobe_lite/assets/latent_default.pt
+# a second cycle round that first gives the encoder a residual MLP head (width 256; DGCNNEncoder's readout is a max
+# of ONE linear map per code dimension): the same kind of analogy garments, now of the round-one codes (~13 min of
+# decoding + ~37 min of fine-tuning on one core; session 14 of results/latent_diagnosis.md); its model.pt ships
+if [ -f "$RUN/cycle_head/checkpoint.pt" ]; then HRESUME=--resume; else HRESUME=; fi
+wordrobe train cycle --model "$RUN/cycle/model.pt" --data "$DATA" --out "$RUN/cycle_head" --preset default --head 256 \
+  --seed 0 --threads "$THREADS" $HRESUME
+cp "$RUN/cycle_head/model.pt" wordrobe_lite/assets/latent_default.pt
 pids=()
 for split in unseen seen; do  # both splits at once, one thread each
   wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data "$DATA" --split "$split" \

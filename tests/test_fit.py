@@ -77,6 +77,8 @@ def test_reconstruct_cli_refine(tiny_latent_run, tmp_path, capsys):
     assert main(args + ["--refine", "10", "--out", str(tmp_path / "r.obj")]) == 0
     assert len(read_obj(tmp_path / "r.obj").faces) > 100
     assert "surface check" in capsys.readouterr().out  # the user sees which code was decoded
+    assert main(args + ["--refine", "0", "--out", str(tmp_path / "e.obj")]) == 0  # the encoder alone
+    assert "surface check" not in capsys.readouterr().out
     assert main(args + ["--refine", "-1", "--out", str(tmp_path / "x.obj")]) == 2
     assert "--refine" in capsys.readouterr().err
 

@@ -6,6 +6,8 @@ than B's reconstruction is), each with the encoder's code (the paper's protocol)
 ``results/``."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -32,13 +34,13 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: with the encoder's code the fresh unseen garments still decode as nearly one long-sleeved top
-#: (the dress and the jumpsuit with a hood they do not have, P2S 0.032 / 0.026 against the cylinder's 0.043 / 0.035;
-#: the hooded tee without its hood): mean P2S 0.023 against the cylinder's 0.061, a 2.7x margin where 3x is asked,
-#: and the three reconstructions are closer to each other's garments than 2x (session-12 shipped model with the
-#: cycle-stage encoder; results/latent_diagnosis.md, session 13), so neither the cylinder margin nor the neighbour
-#: test holds there yet (the fitted path below meets both).  These tests state the goal; strict xfail makes them fail loudly once a model meets it, so the
-#: marker is then removed.
+#: Open in issue 10: with the encoder's code the fresh hooded tee still decodes without its hood (CD 65e-4 where its
+#: own fit gives 10e-4), so the dress's reconstruction is about as close to it as its own and the neighbour test
+#: fails there (session-14 shipped model, the cycle stage with a residual encoder head; results/latent_diagnosis.md,
+#: session 14).  The cylinder margin now holds on both groups (unseen mean P2S 0.010 against the cylinder's 0.061:
+#: 6.1x; the session-13 model had 2.7x: its dress and jumpsuit grew a hood).  The fitted path below meets the
+#: neighbour test too, and is what `wordrobe reconstruct` runs by default.  The xfail is strict, so it fails
+#: loudly once a model meets the goal and the marker is then removed.
 OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"
 
 
@@ -79,11 +81,11 @@ def fresh(pretrained_space, baselines):
     return _fresh_rows(pretrained_space, baselines, refine=0)
 
 
-#: `wordrobe reconstruct --refine 100`: the encoder's code fitted through the frozen decoders, kept only where the
-#: surface check finds it closer (latent/fit.py).  The shipped model measured (session 11) mean CD 6.7e-4 / P2S
-#: 0.008 on the three fresh unseen garments (59x below the cylinder's CD, 170x below the mean garment's) and 3.1e-4 /
-#: 0.007 on the seen ones, every garment one piece, and no neighbour closer than 2x: the same constants as above
-#: hold here with a wide margin, on both groups.
+#: What `wordrobe reconstruct` does by default (`--refine 100`): the encoder's code fitted through the frozen
+#: decoders, kept only where the surface check finds it closer (latent/fit.py).  The session-14 shipped model measured
+#: mean CD 7.5e-4 / P2S 0.010 on the three fresh unseen garments (53x below the cylinder's CD, 40x below the mean
+#: garment's) and 2.7e-4 / 0.006 on the seen ones, every garment one piece, and no neighbour closer than 2x: the same
+#: constants as above hold here with a wide margin, on both groups.
 FIT_STEPS = 100
 
 
@@ -98,7 +100,9 @@ def test_pretrained_loads_small_and_complete(pretrained_space):
     space = pretrained_space
     assert DEFAULT_ASSET.stat().st_size < 8 * 2**20  # a few MB inside the package
     assert space.level == "fine"
-    assert space.config == LatentConfig.default()  # the documented command: the default preset
+    # the documented command (experiments/train_default_model.sh): the default preset, whose encoder the second
+    # cycle round gives a residual head of width 256 (`wordrobe train cycle --head 256`)
+    assert space.config == dataclasses.replace(LatentConfig.default(), encoder_head=256)
     d = space.config.latent_dim
     assert space.latent_mean.shape == (d,) and space.latent_cov.shape == (d, d)
     assert np.all(np.linalg.eigvalsh(space.latent_cov) > -1e-6) and np.trace(space.latent_cov) > 0
@@ -118,7 +122,7 @@ def test_pretrained_p2s_ceiling_and_mean_garment_baseline(fresh, group):
     assert mean["cd"] * BASELINE_FACTOR < mean["mean_cd"], mean
 
 
-@pytest.mark.parametrize("group", ["seen", pytest.param("unseen", marks=pytest.mark.xfail(strict=True, reason=OPEN_ISSUE))])
+@pytest.mark.parametrize("group", ["seen", "unseen"])
 def test_pretrained_beats_the_constant_cylinder(fresh, group):
     mean = _means(fresh, group)
     assert mean["cd"] * BASELINE_FACTOR < mean["cylinder_cd"], mean
@@ -222,3 +226,5 @@ def test_cli_defaults_to_the_pretrained_model():
         args = build_parser().parse_args(argv)
         assert args.model is None
         assert _space(args).source == DEFAULT_ASSET
+        if argv[0] != "sample":  # what users get by default is the fitted path asserted above (--refine 0: the encoder)
+            assert args.refine == FIT_STEPS

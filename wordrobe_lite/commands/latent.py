@@ -22,24 +22,31 @@ def add_parser(subparsers) -> None:
                        help="decode under bfloat16 autocast (about 2.5x faster on CPUs with bf16 matmul)")
         q.add_argument("--no-preview", action="store_true", help="do not render the preview PNG")
 
+    def refine_option(q):
+        from ..latent.fit import FIT_STEPS
+
+        q.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
+                       help=f"fit the encoder's code to each input by this many steps of gradient descent through "
+                            f"the frozen decoders before decoding (default {FIT_STEPS}: about 6 s per garment on 2 "
+                            "cores; the fitted code is used only if its decoded surface is closer to the input than "
+                            "the encoder's); 0 = the encoder alone, the paper's protocol (faster, but garments unlike "
+                            "the training set can come back with a part they do not have or without one they have)")
+
     def mesh_options(q):
         q.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="source frame preset of the input meshes")
         q.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
         q.add_argument("--category", default=None, help="garment category (default: guessed from the name)")
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
-                              description="Align a garment mesh to the canonical frame, encode it and decode "
-                                          "the latent into an open mesh (MeshUDF), written as OBJ in the input's own frame "
+                              description="Align a garment mesh to the canonical frame, encode it, fit the code "
+                                          "to it (--refine) and decode the latent into an open mesh (MeshUDF), "
+                                          "written as OBJ in the input's own frame "
                                           "and units (so it overlays the input), plus OUT.png (input | "
                                           "reconstruction).")
     r.add_argument("mesh", help="garment mesh file (OBJ/PLY/GLB/OFF/STL) or Korosteleva sample folder")
     common(r, "OBJ file to write")
     mesh_options(r)
-    r.add_argument("--refine", type=int, default=0, metavar="STEPS",
-                   help="fit the encoder's code to the input by this many steps of gradient descent through the "
-                        "frozen decoders before decoding (0 = the encoder alone, the paper's protocol; 100 is a "
-                        "good value: a few seconds, closer fits; the fitted code is used only if its decoded "
-                        "surface is closer to the input than the encoder's)")
+    refine_option(r)
     r.set_defaults(func=_reconstruct)
 
     s = subparsers.add_parser("sample", help="decode new garments sampled from the latent space",
@@ -52,7 +59,8 @@ def add_parser(subparsers) -> None:
     s.set_defaults(func=_sample)
 
     i = subparsers.add_parser("interpolate", help="decode garments along the line between two garments' latents",
-                              description="Encode two garment meshes and decode K latents on the straight line "
+                              description="Encode two garment meshes (fitting their codes, --refine) and decode K latents on "
+                                          "the straight line "
                                           "between them into DIR/step_XXX.obj (canonical metres), plus DIR/latents.npz and "
                                           "DIR/preview.png.")
     i.add_argument("a", help="first garment mesh")
@@ -60,6 +68,7 @@ def add_parser(subparsers) -> None:
     i.add_argument("--steps", type=int, default=5, help="number of garments, both ends included")
     common(i, "folder to write the OBJ files into")
     mesh_options(i)
+    refine_option(i)
     i.set_defaults(func=_interpolate)
 
 
@@ -113,6 +122,22 @@ def _write_latents(folder, z) -> None:
     write_npz(folder / "latents.npz", {"latents": np.asarray(z, dtype=np.float32)})
 
 
+def _code(space, mesh, args, name: str = ""):
+    """The code of ``mesh``: the encoder's, fitted by ``args.refine`` steps (`latent.fit.fit_code`) unless 0."""
+    if args.refine < 0:
+        raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
+    if not args.refine:
+        return space.encode(mesh, seed=args.seed)
+    from ..latent.fit import fit_code
+
+    z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
+    if check:
+        which = "fitted" if check["kept"] == "fitted" else "encoder's"
+        print(f"surface check{' of ' + name if name else ''} (chamfer to the input, network units squared): "
+              f"encoder's code {check['start']:.2e}, fitted code {check['fitted']:.2e}; decoding the {which} code")
+    return z
+
+
 def _reconstruct(args) -> int:
     from pathlib import Path
 
@@ -121,18 +146,7 @@ def _reconstruct(args) -> int:
         raise ValueError(f"--out must name an .obj file, got {out}")
     space = _space(args)
     mesh, report = _load_mesh(args.mesh, args, with_report=True)
-    if args.refine < 0:
-        raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
-    if args.refine:
-        from ..latent.fit import fit_code
-
-        z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
-        if check:
-            which = "fitted" if check["kept"] == "fitted" else "encoder's"
-            print(f"surface check (chamfer to the input, network units squared): encoder's code "
-                  f"{check['start']:.2e}, fitted code {check['fitted']:.2e}; decoding the {which} code")
-    else:
-        z = space.encode(mesh, seed=args.seed)
+    z = _code(space, mesh, args)
     rec = _decode(space, z, out, args)
     from ..fileio import write_obj
     from ..garments.io import from_canonical
@@ -165,8 +179,8 @@ def _interpolate(args) -> int:
     from ..latent.edit import interpolation_path
 
     space = _space(args)
-    za = space.encode(_load_mesh(args.a, args), seed=args.seed)
-    zb = space.encode(_load_mesh(args.b, args), seed=args.seed)
+    za = _code(space, _load_mesh(args.a, args), args, Path(args.a).name)
+    zb = _code(space, _load_mesh(args.b, args), args, Path(args.b).name)
     zs = interpolation_path(za, zb, args.steps)
     out = Path(args.out)
     items = [(f"alpha {j / (len(zs) - 1):.2f}", _write_decoded(space, z, out / f"step_{j:03d}.obj", args))

@@ -91,7 +91,7 @@ def add_parser(subparsers) -> None:
         description="psi_edit = w psi + (1 - w) psi_feature; phi_mod = MLP_map(psi_edit); only the k latent dimensions "
                     "where phi_mod differs most from the garment's latent change (by --amount of the difference). "
                     "The garment is a latent.npz (or the folder) written by text2garment / image2garment / edit, or "
-                    "a mesh (OBJ, PLY, GLB ...; encoded, and rendered for its embedding). Writes garment.obj, "
+                    "a mesh (OBJ, PLY, GLB ...; encoded and fitted, --refine, and rendered for its embedding). Writes garment.obj, "
                     "preview.png (before | after: front, side, back), garment.json and latent.npz into --out.")
     e.add_argument("garment", help="latent.npz, an output folder of text2garment, or a garment mesh file")
     e.add_argument("feature_prompt", metavar="FEATURE_PROMPT", help='what to change, e.g. "sleeveless" or "ankle-length"')
@@ -102,6 +102,11 @@ def add_parser(subparsers) -> None:
     e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
     e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
+    from ..latent.fit import FIT_STEPS
+
+    e.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
+                   help=f"mesh input: fit the encoder's code to the mesh by this many steps first (default {FIT_STEPS}, "
+                        "as `wordrobe reconstruct`; 0 = the encoder alone)")
     add_generation_arguments(e)
     e.set_defaults(func=_edit)
 
@@ -138,7 +143,11 @@ def _edit(args) -> int:
         if psi is None:  # a latent without its embedding: embed renders of its decoded garment
             psi = garment_embedding(t2g.embedder, base, t2g.mapping.config.image_size, seed=args.seed)
     else:
-        z = t2g.space.encode(mesh_in, seed=args.seed)
+        from ..latent.fit import fit_code
+
+        if args.refine < 0:
+            raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
+        z = fit_code(t2g.space, mesh_in, steps=args.refine, seed=args.seed, progress=True).code
         psi = garment_embedding(t2g.embedder, mesh_in, t2g.mapping.config.image_size, seed=args.seed)
         base = mesh_in
     ed = edit_latent(t2g, z, psi, feature, w=args.w, k=args.k, amount=args.amount)

@@ -18,9 +18,12 @@ import numpy as np
 
 #: Optimisation steps, peak learning rate (Adam, cosine decay to 1/10) and queries per step.  100 steps of
 #: 4096 queries take ~6-10 s per garment on one thread of a 2-core Xeon for the shipped grid model; they halve the
-#: held-out seen-category CD and the real garments' (results/latent_diagnosis.md, "amortisation gap").
+#: held-out seen-category CD and the real garments' (results/latent_diagnosis.md, "amortisation gap").  The peak
+#: rate was 0.03 until session 14: with the session-14 encoder it left the fresh hooded tee's hood detached from the
+#: body (two pieces), which 0.04 joins; 0.05 joins it too but tore a leg off the real A-pose trousers (the surface
+#: check, on projected points, does not see what MeshUDF drops) (results/latent_diagnosis.md, session 14).
 FIT_STEPS = 100
-FIT_LR = 0.03
+FIT_LR = 0.04
 FIT_BATCH = 4096
 #: Weight of the prior: the squared Mahalanobis distance to the training codes' Gaussian, per dimension.
 FIT_PRIOR = 1e-3
