@@ -27,7 +27,7 @@ def add_parser(subparsers) -> None:
 
         q.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
                        help=f"fit the encoder's code to each input by this many steps of gradient descent through "
-                            f"the frozen decoders before decoding (default {FIT_STEPS}: about 6 s per garment on 2 "
+                            f"the frozen decoders before decoding (default {FIT_STEPS}: about 4-5 s per garment on 2 "
                             "cores; the fitted code is used only if its decoded surface is closer to the input than "
                             "the encoder's); 0 = the encoder alone, the paper's protocol (faster, but garments unlike "
                             "the training set can come back with a part they do not have or without one they have)")
