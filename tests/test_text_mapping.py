@@ -404,7 +404,8 @@ def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small,
                           ([str(src), "longer", "--w", "2"], "w must be"), ([str(tmp_path / "none.npz"), "longer"],
                                                                              "does not exist"),
                           ([str(tmp_path / "nolatent.npz"), "longer"], "no 'latent'"),
-                          ([str(tmp_path / "short.npz"), "longer"], "8-d latent")):
+                          ([str(tmp_path / "short.npz"), "longer"], "8-d latent"),
+                          ([str(tmp_path / "tee.obj"), "longer", "--refine", "-1"], "--refine")):
         bad = tmp_path / "bad"
         assert main(["edit", *args, "--mapping", asset, "--out", str(bad), "--resolution", "16"]) == 2, args
         err = capsys.readouterr().err

@@ -132,6 +132,8 @@ def _edit(args) -> int:
         from ..garments.io import prepare_mesh
 
         mesh_in, _, _ = prepare_mesh(src, frame=args.frame, units=args.units)
+        if args.refine < 0:
+            raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     _threads(args.threads)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     L = int(t2g.space.config.latent_dim)
@@ -145,8 +147,6 @@ def _edit(args) -> int:
     else:
         from ..latent.fit import fit_code
 
-        if args.refine < 0:
-            raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
         z = fit_code(t2g.space, mesh_in, steps=args.refine, seed=args.seed, progress=True).code
         psi = garment_embedding(t2g.embedder, mesh_in, t2g.mapping.config.image_size, seed=args.seed)
         base = mesh_in

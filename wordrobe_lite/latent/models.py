@@ -211,9 +211,10 @@ class DGCNNEncoder(nn.Module):
         self.to_latent = nn.Linear(sum(dims[1:]), latent_dim)
         # Optional residual MLP head of width ``head`` (not in DrapeNet): per-point features -> Linear ->
         # LeakyReLU -> max pool -> MLP, added to the pooled code.  The paper's readout makes each code dimension
-        # the max over points of ONE linear function of the point features, which cannot express "a hood AND a
-        # long hem"; the head can.  Its last layer starts at zero, so adding it to a trained encoder changes
-        # nothing until it is trained (the cycle stage, `CycleConfig.head`).
+        # the max over points of ONE linear function of the point features; the head makes it a learnt function
+        # of many pooled features (the shipped encoder underfit its inversion task without it:
+        # results/latent_diagnosis.md, session 14).  Its last layer starts at zero, so adding it to a trained
+        # encoder changes nothing until it is trained (the cycle stage, `CycleConfig.head`).
         self.head_in = self.head_out = None
         if int(head) > 0:
             self.head_in = nn.Linear(sum(dims[1:]), int(head))
