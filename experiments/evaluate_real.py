@@ -5,8 +5,8 @@ CLOTH3D analogue: garments made by people, in A-pose, never seen in training) an
     python experiments/evaluate_real.py [--model pretrained|RUN] [--dir ../shared/real_garments]
         [--resolution 128] [--json results/latent_default_real.json] [--png docs/latent_real.png]
 
-Each mesh is aligned to the canonical frame (``wordrobe_lite.garments.io.prepare_mesh``, frame and units
-detected), encoded, decoded with MeshUDF and compared in network units: CD (squared) and P2S (reconstruction
+Each mesh is aligned to the canonical frame (``wordrobe_lite.garments.io.prepare_mesh``, frame, units and arm
+pose detected: the A-pose tops get their sleeves raised to the T-pose, ``arm_angle_deg``), encoded, decoded with MeshUDF and compared in network units: CD (squared) and P2S (reconstruction
 -> input), next to two fixed baselines: the decoded mean training code and a constant open cylinder.  With
 ``--refine N`` (default 100) each code is also fitted to its garment (`LatentSpace.fit`, N steps) and decoded
 again: ``refined_cd`` / ``refined_p2s``.
@@ -82,7 +82,8 @@ def main(argv=None) -> None:
                                                      n_samples=args.samples, refine=args.refine)
             row.update(refined_cd=fitted["cd"], refined_p2s=fitted["p2s"])
             items.append((f"fitted ({args.refine} steps)", rec_f))
-        rows.append({"file": path.name, "category_guess": cat, "frame": report.get("frame"), **row})
+        rows.append({"file": path.name, "category_guess": cat, "frame": report.get("frame"),
+                     "arm_angle_deg": report.get("arm_angle_deg"), **row})
         print(f"{path.name:28s} CD {row['cd'] * 1e4:7.1f}e-4 P2S {row['p2s']:.4f} | mean garment CD "
               f"{row['mean_cd'] * 1e4:7.1f}e-4 P2S {row['mean_p2s']:.4f} | cylinder CD {row['cylinder_cd'] * 1e4:7.1f}e-4"
               + (f" | fitted CD {row['refined_cd'] * 1e4:7.1f}e-4 P2S {row['refined_p2s']:.4f}" if args.refine else ""),

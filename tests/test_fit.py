@@ -98,3 +98,66 @@ def test_the_surface_check_keeps_the_encoders_code_when_the_fit_makes_the_surfac
     good = fit_code(space, mesh, steps=40)
     assert good.check["kept"] == ("fitted" if good.check["fitted"] <= good.check["start"] else "start")
     assert np.array_equal(good.code, fit_code(space, mesh, steps=40, guard=False).code) == (good.check["kept"] == "fitted")
+
+
+def _two_pieces(mesh):
+    """``mesh`` plus a copy of it shifted 3 m along x: a reconstruction with a detached (ghost) piece."""
+    import trimesh
+
+    far = mesh.copy()
+    far.vertices = far.vertices + np.array([3.0, 0.0, 0.0])
+    return trimesh.util.concatenate([mesh, far])
+
+
+def test_fit_and_decode_fits_on_while_the_mesh_has_more_pieces_than_the_input(space_and_garment, monkeypatch):
+    """The meshed check: a fitted code whose mesh has a detached piece the input lacks is fitted on from (another
+    round, new queries); a round whose mesh has even more pieces is not taken; at most ``rounds`` rounds."""
+    from wordrobe_lite.geometry.topology import major_parts
+    from wordrobe_lite.latent import fit as fit_mod
+
+    space, mesh = space_and_garment
+    assert major_parts(mesh) == 1
+    one = space.decode(space.encode(mesh), resolution=32)
+    plan = {}  # pieces of the mesh decoded after the n-th fit
+
+    def fake_decode(z, resolution=128, level=None):
+        n = plan[float(z[0])]
+        return _two_pieces(one) if n == 2 else _two_pieces(_two_pieces(one)) if n == 4 else one
+
+    calls = []
+
+    def fake_fit(space_, mesh_, z0=None, steps=100, seed=0, level=None, progress=False, **kw):
+        calls.append((None if z0 is None else float(z0[0]), seed))
+        code = np.full(space.config.latent_dim, float(len(calls)))
+        return fit_mod.FitResult(code, [], {"start": 1.0, "fitted": 0.5, "kept": "fitted"})
+
+    monkeypatch.setattr(fit_mod, "fit_code", fake_fit)
+    monkeypatch.setattr(space, "decode", fake_decode)
+    plan.update({1.0: 2, 2.0: 1})  # the first fit leaves a ghost piece, the next round joins it
+    res = fit_mod.fit_and_decode(space, mesh, steps=5, resolution=32, seed=3)
+    assert [r["parts"] for r in res.rounds] == [2, 1] and res.want == 1 and float(res.code[0]) == 2.0
+    assert calls == [(None, 3), (1.0, 1003)]  # fitted on from the first fit's code, with other queries
+    assert major_parts(res.mesh) == 1
+    calls.clear()
+    plan.update({1.0: 2, 2.0: 4, 3.0: 2})  # a round with more pieces is not taken, the next starts from the last kept
+    res = fit_mod.fit_and_decode(space, mesh, steps=5, resolution=32, seed=0)
+    assert [(r["parts"], r["kept"]) for r in res.rounds] == [(2, True), (4, False), (2, True)]
+    assert calls[1][0] == 1.0 and calls[2][0] == 1.0 and float(res.code[0]) == 3.0
+    calls.clear()
+    plan.update({1.0: 1})  # one piece at once: no second round
+    assert len(fit_mod.fit_and_decode(space, mesh, steps=5, resolution=32).rounds) == 1 and len(calls) == 1
+    with pytest.raises(ValueError, match="rounds must be >= 0"):
+        fit_mod.fit_and_decode(space, mesh, steps=5, rounds=-1)
+
+
+def test_fit_and_decode_real_model(space_and_garment):
+    """On the tiny model: the mesh is the decoded fitted code, the same seed gives the same code."""
+    from wordrobe_lite.latent.fit import fit_and_decode
+
+    space, mesh = space_and_garment
+    a = fit_and_decode(space, mesh, steps=10, resolution=32, seed=1)
+    b = fit_and_decode(space, mesh, steps=10, resolution=32, seed=1)
+    assert np.array_equal(a.code, b.code) and len(a.mesh.faces) > 100
+    assert np.array_equal(a.mesh.faces, space.decode(a.code, resolution=32).faces)
+    assert all(r["parts"] >= 1 for r in a.rounds) and a.rounds[0]["check"]["kept"] in ("fitted", "start")
+    assert np.array_equal(space.reconstruct(mesh, resolution=32, seed=1, refine=10).faces, a.mesh.faces)

@@ -42,7 +42,8 @@ def test_import_real_makehuman_garments(real_garments_dir, tmp_path):
         lo, hi = m.bounds
         assert lo[1] > -0.01, f"{name} goes below the floor"
         assert abs((lo[0] + hi[0]) / 2) < 0.02 and abs((lo[2] + hi[2]) / 2) < 0.06, f"{name} not centred"
-        assert 0.3 < hi[1] - lo[1] < 1.2 and hi[0] - lo[0] < 1.0, f"{name} not in metres"
+        # (a T-pose sleeve reaches the wrist: a long-sleeved top is up to ~1.4 m across, the arm span less the hands)
+        assert 0.3 < hi[1] - lo[1] < 1.2 and hi[0] - lo[0] < 1.5, f"{name} not in metres"
         if io.is_bottom(e["category"]):
             assert 0.85 < hi[1] < 1.15, f"{name}: waistband not at the waist"
         else:
@@ -58,13 +59,13 @@ def test_import_real_makehuman_garments(real_garments_dir, tmp_path):
 
 
 def test_auto_frame_and_units(real_garments_dir, tmp_path):
-    src = io.load_mesh_file(real_garments_dir / "mh_male_tshirt.obj")
-    ref, rep_m = io.align_to_canonical(src, frame="auto", category="tee")
+    src = io.load_mesh_file(real_garments_dir / "mh_male_tshirt.obj")  # the frame rules alone (pose: test_pose.py)
+    ref, rep_m = io.align_to_canonical(src, frame="auto", category="tee", pose="keep")
     assert rep_m["units"] == "m" and ref.bounds[1, 1] == pytest.approx(1.47)
     for unit, k in (("cm", 100.0), ("dm", 10.0)):
         scaled = src.copy()
         scaled.vertices = src.vertices * k
-        out, rep = io.align_to_canonical(scaled, frame="auto", category="tee")
+        out, rep = io.align_to_canonical(scaled, frame="auto", category="tee", pose="keep")
         assert rep["units"] == unit and "inferred" in rep["units_how"]
         np.testing.assert_allclose(out.vertices, ref.vertices, atol=1e-9)
     lo, hi = ref.bounds
@@ -76,9 +77,9 @@ def test_auto_frame_and_units(real_garments_dir, tmp_path):
     too_big.vertices = src.vertices * 1000
     with pytest.raises(ValueError, match="cannot infer units"):
         io.align_to_canonical(too_big)
-    same, rep = io.align_to_canonical(src, frame="canonical", units="m")
+    same, rep = io.align_to_canonical(src, frame="canonical", units="m", pose="keep")
     np.testing.assert_array_equal(same.vertices, src.vertices)
-    smpl, rep = io.align_to_canonical(src, frame="smpl", units="m")
+    smpl, rep = io.align_to_canonical(src, frame="smpl", units="m", pose="keep")
     np.testing.assert_allclose(smpl.vertices - src.vertices, [[0, 0.93, 0]] * len(src.vertices), atol=1e-12)
     with pytest.raises(ValueError, match="unknown frame"):
         io.align_to_canonical(src, frame="blender")

@@ -186,6 +186,7 @@ def test_fitted_reconstruction_has_no_ghost_parts(fresh_fitted, cat):
 #: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant, about
 #: 2x the committed evaluation of the session-6 shipped model (0.0053; session 7: 0.0060) and a quarter of a
 #: constant open cylinder's (0.040; the session-5 model measured 0.0162 and fails it; `python experiments/evaluate_real.py`).
+#: Since session 15 the A-pose sleeves are raised on import (`garments.pose`): cylinder 0.043, shipped model 0.0029.
 REAL_CD_CEILING = 0.010
 
 
@@ -196,8 +197,13 @@ def test_pretrained_reconstructs_real_garments_recognisably(pretrained_space, re
     cds = []
     for i, path in enumerate(sorted(real_garments_dir.glob("*.obj"))):
         gt, _, _ = prepare_mesh(path)
-        row, _, _ = reconstruction_errors(pretrained_space, gt, resolution=RESOLUTION, seed=i, n_samples=N_SAMPLES)
+        row, rec, _ = reconstruction_errors(pretrained_space, gt, resolution=RESOLUTION, seed=i, n_samples=N_SAMPLES)
         cds.append(row["cd"])
+        if path.name == "mh_female_jacket.obj":
+            # its A-pose sleeves, raised to the T-pose on import, come back: the reconstruction spans most of the
+            # jacket's width (cuff to cuff 1.29 m raised; before, with the sleeves as given, it was a sleeveless top)
+            width, rec_width = np.ptp(gt.vertices[:, 0]), np.ptp(rec.vertices[:, 0])
+            assert rec_width > 0.8 * width, (rec_width, width)
     assert len(cds) == 6 and np.mean(cds) < REAL_CD_CEILING, cds
 
 

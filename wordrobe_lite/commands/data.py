@@ -48,6 +48,8 @@ def add_parser(subparsers) -> None:
     i.add_argument("--frame", choices=FRAME_PRESETS, default="auto",
                    help="source frame preset (see wordrobe_lite.garments.io)")
     i.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
+    i.add_argument("--pose", choices=("auto", "keep"), default="auto",
+                   help="auto raises the sleeves of A-pose tops to the canonical T-pose; keep leaves them")
     i.add_argument("--category", default=None, help="category of all inputs (default: guessed from file names)")
     i.add_argument("--group", choices=("seen", "unseen"), default="unseen", help="group of the imported garments")
     i.add_argument("--split", choices=("train", "test"), default="test", help="split of the imported garments")
@@ -106,7 +108,7 @@ def _import(args) -> int:
     wanted = {str(Path(p).resolve()) for p in expand_inputs(args.paths)}
     ds = import_garments(args.paths, args.out, frame=args.frame, units=args.units, category=args.category,
                          max_faces=args.max_faces, config=DataConfig.preset(args.preset), seed=args.seed,
-                         group=args.group, split=args.split, progress=not args.quiet)
+                         group=args.group, split=args.split, progress=not args.quiet, pose=args.pose)
     for e in ds.select():
         if e.get("source") != "import" or e.get("import_file") not in wanted:
             continue

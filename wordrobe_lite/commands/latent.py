@@ -36,6 +36,8 @@ def add_parser(subparsers) -> None:
         q.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="source frame preset of the input meshes")
         q.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
         q.add_argument("--category", default=None, help="garment category (default: guessed from the name)")
+        q.add_argument("--pose", choices=("auto", "keep"), default="auto",
+                       help="arm pose of the input: auto raises the sleeves of an A-pose top to the T-pose the latent space knows (and lowers them again in the output), keep leaves them")
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it, fit the code "
@@ -83,7 +85,10 @@ def _space(args):
 def _load_mesh(path, args, with_report: bool = False):
     from ..garments.io import prepare_mesh
 
-    mesh, _, report = prepare_mesh(path, frame=args.frame, units=args.units, category=args.category)
+    mesh, _, report = prepare_mesh(path, frame=args.frame, units=args.units, category=args.category, pose=args.pose)
+    if report.get("arm_angle_deg"):
+        print(f"{path}: sleeves {report['arm_angle_deg']:.0f} deg below horizontal (an A-pose): raised to the T-pose "
+              "of the latent space (--pose keep leaves them)")
     return (mesh, report) if with_report else mesh
 
 
@@ -131,11 +136,15 @@ def _code(space, mesh, args, name: str = ""):
     from ..latent.fit import fit_code
 
     z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
-    if check:
-        which = "fitted" if check["kept"] == "fitted" else "encoder's"
-        print(f"surface check{' of ' + name if name else ''} (chamfer to the input, network units squared): "
-              f"encoder's code {check['start']:.2e}, fitted code {check['fitted']:.2e}; decoding the {which} code")
+    _print_check(check, name)
     return z
+
+
+def _print_check(check, name: str = "", start: str = "encoder's"):
+    if check:
+        which = "fitted" if check["kept"] == "fitted" else start
+        print(f"surface check{' of ' + name if name else ''} (chamfer to the input, network units squared): "
+              f"{start} code {check['start']:.2e}, fitted code {check['fitted']:.2e}; keeping the {which} code")
 
 
 def _reconstruct(args) -> int:
@@ -146,8 +155,21 @@ def _reconstruct(args) -> int:
         raise ValueError(f"--out must name an .obj file, got {out}")
     space = _space(args)
     mesh, report = _load_mesh(args.mesh, args, with_report=True)
-    z = _code(space, mesh, args)
-    rec = _decode(space, z, out, args)
+    if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
+        from ..latent.fit import fit_and_decode
+
+        fitted = fit_and_decode(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
+                                level=args.level, progress=True)
+        for k, r in enumerate(fitted.rounds):
+            _print_check(r["check"], start="encoder's" if k == 0 else "previous")
+            if k or r["parts"] > fitted.want:
+                print(f"fit round {k + 1}: the decoded mesh has {r['parts']} piece(s), the input {fitted.want}"
+                      + ("" if r["kept"] else "; not taken"))
+        rec = fitted.mesh
+        if len(rec.faces) == 0:
+            rec = _decode(space, fitted.code, out, args)  # raises the empty-surface error
+    else:
+        rec = _decode(space, _code(space, mesh, args), out, args)
     from ..fileio import write_obj
     from ..garments.io import from_canonical
 
@@ -156,7 +178,8 @@ def _reconstruct(args) -> int:
     back.vertices = from_canonical(rec.vertices, report)
     write_obj(out, back, header=f"wordrobe_lite reconstruction of {Path(args.mesh).name} in its own frame "
                                 f"({report['frame']}, {report['units']}; model {args.model or 'pretrained'})")
-    print(f"wrote {out} ({len(rec.faces)} faces, frame {report['frame']}, units {report['units']})")
+    print(f"wrote {out} ({len(rec.faces)} faces, frame {report['frame']}, units {report['units']}"
+          + (f", arms lowered again to {report['arm_angle_deg']:.0f} deg" if report.get("arm_angle_deg") else "") + ")")
     _preview([("input", mesh), ("reconstruction", rec)], out.with_suffix(".png"), args)
     return 0
 

@@ -102,6 +102,8 @@ def add_parser(subparsers) -> None:
     e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
     e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
+    e.add_argument("--pose", choices=("auto", "keep"), default="auto",
+                   help="mesh input: auto raises the sleeves of an A-pose top to the T-pose, keep leaves them")
     from ..latent.fit import FIT_STEPS
 
     e.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
@@ -131,7 +133,7 @@ def _edit(args) -> int:
     if not is_latent:
         from ..garments.io import prepare_mesh
 
-        mesh_in, _, _ = prepare_mesh(src, frame=args.frame, units=args.units)
+        mesh_in, _, _ = prepare_mesh(src, frame=args.frame, units=args.units, pose=args.pose)
         if args.refine < 0:
             raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     _threads(args.threads)

@@ -28,7 +28,11 @@ Frame presets (``frame=``), applied after the unit scaling; none of them rotates
   collars and shoulder straps end.  This is a coarse landmark fit (a few cm), meant for meshes of unknown
   origin; prefer an explicit preset when you know where the data comes from.
 
-Poses are kept as given (the real test garments are A-pose; the generator is T-pose); the report says so.
+Pose (``pose=``): the canonical frame is the T-pose.  With "auto" (the default) a garment that is not a bottom has
+its sleeves' angle measured (`garments.pose.estimate_arm_angle`; the real test garments are A-pose, 50-60
+degrees) and, when it is at least ``pose.MIN_ANGLE_DEG`` below horizontal, its arms raised to the T-pose
+(`garments.pose.raise_arms`); the report records ``arm_angle_deg`` and `from_canonical` lowers them again.
+"keep" leaves the pose as given.
 Bad input raises ValueError/FileNotFoundError naming the file and the fix, before anything is written:
 missing, empty or unreadable files, point clouds (no faces), non-finite vertices, unknown formats.  Meshes with
 more than ``max_faces`` faces are decimated (fast-simplification) and several disconnected parts are kept; the
@@ -47,6 +51,7 @@ from ..geometry.mesh import MESH_SUFFIXES
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
+POSES = ("auto", "keep")
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01}
 MAKEHUMAN_FLOOR_Y = -0.82  # metres, y of the feet in MakeHuman's frame
 DEFAULT_MAX_FACES = 20_000
@@ -136,24 +141,33 @@ def infer_units(mesh) -> tuple[str, float]:
 def from_canonical(vertices, report: dict) -> np.ndarray:
     """Map canonical-metre vertices back into the frame and units of an input aligned by `align_to_canonical`.
 
-    The inverse of ``v_canonical = v_in * report["scale"] + report["translation_m"]``; a reconstruction mapped
-    back this way overlays its input.
+    The inverse of ``v_canonical = v_in * report["scale"] + report["translation_m"]`` (after lowering the arms
+    again where they were raised, ``report["arm_angle_deg"]``); a reconstruction mapped back this way overlays its
+    input.
     """
     v = np.asarray(vertices, dtype=np.float64)
+    if report.get("arm_angle_deg"):  # the arms were raised to the T-pose: lower them again
+        from .pose import lower_arms
+
+        v = lower_arms(v, float(report["arm_angle_deg"]))
     return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
 
 
-def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category: str | None = None):
+def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category: str | None = None,
+                       pose: str = "auto"):
     """Scale and move ``mesh`` into the canonical frame; returns ``(aligned copy, report dict)``.
 
     ``frame`` is one of "auto", "canonical", "korosteleva", "makehuman", "smpl" and ``units`` one of "auto",
     "m", "dm", "cm" (see the module docstring for exactly what each does).  ``category`` picks the y landmark
-    of the bounding-box rule (bottoms: waist; others: neck).
+    of the bounding-box rule (bottoms: waist; others: neck).  ``pose``: "auto" raises an A-pose top's arms to
+    the T-pose, "keep" leaves them (module docstring).
     """
     from .frame import frame as canonical_frame
 
     if frame not in FRAMES:
         raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
+    if pose not in POSES:
+        raise ValueError(f"unknown pose {pose!r}; choose one of {', '.join(POSES)}")
     if units != "auto" and units not in UNITS:
         raise ValueError(f"unknown units {units!r}; choose one of auto, {', '.join(UNITS)}")
     v = np.asarray(mesh.vertices, dtype=np.float64)
@@ -184,12 +198,25 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     v = v + shift
     aligned = mesh.copy()
     aligned.vertices = v
+    angle, pose_how = None, "kept as given (pose='keep')"
+    if pose == "auto":
+        from .pose import MIN_ANGLE_DEG, estimate_arm_angle, raise_arms
+
+        angle = None if is_bottom(cat) else estimate_arm_angle(aligned, fr)
+        if angle is None or angle < MIN_ANGLE_DEG:
+            pose_how = ("a bottom: no arms" if is_bottom(cat) else "no sleeves found" if angle is None else
+                        f"T-pose already (sleeves {angle:.1f} deg below horizontal)")
+            angle = None
+        else:
+            aligned.vertices = raise_arms(v, angle, fr)
+            pose_how = f"arms raised from {angle:.1f} deg below horizontal to the T-pose"
+    v = np.asarray(aligned.vertices, dtype=np.float64)
     report = {
         "frame": frame, "units": units, "units_how": units_how, "scale": scale,
         "translation_m": [float(x) for x in shift], "rule": rule,
         "bbox_in": [[float(x) for x in mesh.vertices.min(0)], [float(x) for x in mesh.vertices.max(0)]],
         "bbox_m": [[float(x) for x in v.min(0)], [float(x) for x in v.max(0)]],
-        "height_m": float(np.ptp(v[:, 1])), "pose": "kept as given (not re-posed to the T-pose)",
+        "height_m": float(np.ptp(v[:, 1])), "pose": pose_how, "arm_angle_deg": angle,
         "warnings": [],
     }
     if v[:, 1].min() < -0.05:
@@ -214,7 +241,7 @@ def decimate(mesh, max_faces: int):
 
 
 def prepare_mesh(path, frame: str = "auto", units: str = "auto", category: str | None = None,
-                 max_faces: int = DEFAULT_MAX_FACES):
+                 max_faces: int = DEFAULT_MAX_FACES, pose: str = "auto"):
     """Load, align and (if huge) decimate one mesh file; returns ``(mesh, category, report)``.
 
     ``path`` may be a mesh file or a Korosteleva sample folder (``<name>_sim.obj`` + ``specification.json``).
@@ -233,7 +260,7 @@ def prepare_mesh(path, frame: str = "auto", units: str = "auto", category: str |
     cat = category or guess_category(path.stem if path.is_file() else path.name)
     if units == "auto" and spec_units is not None:
         units = spec_units
-    aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=cat)
+    aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=cat, pose=pose)
     if spec_units is not None:
         report["units_how"] = "from specification.json (properties.units_in_meter)"
     out = decimate(aligned, max_faces)
@@ -299,7 +326,7 @@ def _safe_id(name: str) -> str:
 
 def import_garments(paths, out, frame: str = "auto", units: str = "auto", category: str | None = None,
                     max_faces: int = DEFAULT_MAX_FACES, config=None, seed: int = 0, group: str = "unseen",
-                    split: str = "test", progress: bool = True):
+                    split: str = "test", progress: bool = True, pose: str = "auto"):
     """Import real garment meshes into the dataset folder ``out`` (created, or added to if it exists).
 
     Every input is loaded and aligned first (any bad input raises before anything is written), then each
@@ -317,7 +344,8 @@ def import_garments(paths, out, frame: str = "auto", units: str = "auto", catego
     if group not in ("seen", "unseen") or split not in ("train", "test"):
         raise ValueError(f"group must be seen|unseen and split train|test, got {group!r}/{split!r}")
     inputs = expand_inputs(paths)
-    prepared = [prepare_mesh(p, frame=frame, units=units, category=category, max_faces=max_faces) for p in inputs]
+    prepared = [prepare_mesh(p, frame=frame, units=units, category=category, max_faces=max_faces, pose=pose)
+                for p in inputs]
 
     root = Path(out)
     cfg = D.config_dict(config)

@@ -112,7 +112,8 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
     mesh method adds ``parts`` and ``gt_parts``, the pieces of more than 1 % of the area (`topology.major_parts`)
     of the reconstruction and of the ground truth.
 
-    ``refine`` > 0 fits the encoder's code to the mesh by that many steps first (`LatentSpace.fit`).
+    ``refine`` > 0 fits the encoder's code to the mesh by that many steps first (`LatentSpace.fit`; the mesh
+    method fits on while the decoded mesh has more pieces than the garment, `fit.fit_and_decode`).
 
     CD and P2S in network units (module docstring); both None when the decoded surface is empty.  ``decoded``
     is a mesh in canonical metres (``method="mesh"``) or projected points in network units (``"points"``,
@@ -123,8 +124,8 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
 
     if method not in ("mesh", "points"):
         raise ValueError(f"method must be 'mesh' or 'points', got {method!r}")
-    z = space.fit(mesh, seed, int(refine), level) if refine else space.encode(mesh, seed=seed)
     if method == "points":
+        z = space.fit(mesh, seed, int(refine), level) if refine else space.encode(mesh, seed=seed)
         from ..data.udf import unsigned_distance
 
         pts = projected_points(space, z, n=n_samples, seed=seed, level=level)
@@ -137,7 +138,13 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
         return row, pts, z
     from ..geometry.topology import major_parts
 
-    rec = space.decode(z, resolution=resolution, level=level)
+    if refine:
+        from .fit import fit_and_decode
+
+        z, rec, _, _ = fit_and_decode(space, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level)
+    else:
+        z = space.encode(mesh, seed=seed)
+        rec = space.decode(z, resolution=resolution, level=level)
     # pieces of more than 1 % of the area, of the reconstruction and of the ground truth (ghost parts: more)
     row = {"faces": int(len(rec.faces)), "cd": None, "p2s": None, "parts": major_parts(rec),
            "gt_parts": major_parts(mesh)}

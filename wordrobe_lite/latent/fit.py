@@ -43,6 +43,12 @@ FIT_NEGATIVES_EVERY = 25
 #: queries can fall while the decoded surface gets worse where queries are sparse (the hooded sleeveless jacket grew
 #: sleeves: encoder CD 78e-4, fitted 173e-4), so the fitted code is kept only when this check says it is closer.
 FIT_CHECK_POINTS = 10_000
+#: The meshed check (`fit_and_decode`): while the decoded mesh has more pieces of over 1 % of its area than the
+#: input, fit on from the fitted code, another ``steps`` steps, at most this many times.  A hood that 100 steps grow
+#: is sometimes still detached from the body (committed unseen tee_hood_0002: two pieces, CD 6.9e-4); 100 more
+#: steps join it (one piece, 3.7e-4) (results/latent_diagnosis.md, session 15).  The projected-point check above
+#: cannot see pieces: only a mesh has them.
+FIT_PIECE_ROUNDS = 2
 
 
 class FitResult(NamedTuple):
@@ -52,6 +58,17 @@ class FitResult(NamedTuple):
     code: np.ndarray
     losses: list
     check: dict
+
+
+class FittedMesh(NamedTuple):
+    """What `fit_and_decode` returns: the code, its decoded mesh (canonical metres), and one record per fit round
+    ``{"steps", "parts", "check", "kept"}`` (``parts``: the decoded mesh's pieces of over 1 % of its area; ``kept``:
+    whether that round's code was taken), plus the input's pieces ``want``."""
+
+    code: np.ndarray
+    mesh: object
+    rounds: list
+    want: int
 
 
 def prior_precision(cov, floor: float = 0.01) -> np.ndarray:
@@ -172,3 +189,32 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
              "fitted": surface_check(space, z_fit, target, lvl, seed)}
     check["kept"] = "fitted" if check["fitted"] <= check["start"] else "start"
     return FitResult(z_fit if check["kept"] == "fitted" else z_start.copy(), history, check)
+
+
+def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0,
+                   level: str | None = None, progress: bool = False,
+                   rounds: int = FIT_PIECE_ROUNDS) -> FittedMesh:
+    """Fit the code of ``mesh`` (`fit_code`, ``steps`` steps, surface check on), decode it at ``resolution``, and
+    while the decoded mesh has more pieces than ``mesh`` (`topology.major_parts`: over 1 % of the area) fit on from
+    that code for another ``steps`` steps, at most ``rounds`` times; a round's code is taken when its mesh has no
+    more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  Deterministic for a given ``seed``.
+    """
+    from ..geometry.topology import major_parts
+
+    if int(rounds) < 0:
+        raise ValueError(f"rounds must be >= 0, got {rounds}")
+    want = major_parts(mesh)
+    res = fit_code(space, mesh, steps=steps, seed=seed, level=level, progress=progress)
+    z, rec = res.code, space.decode(res.code, resolution=resolution, level=level)
+    current = major_parts(rec)
+    history = [{"steps": int(steps), "parts": current, "check": res.check, "kept": True}]
+    for r in range(1, int(rounds) + 1):
+        if current <= want or not int(steps):
+            break
+        res = fit_code(space, mesh, z0=z, steps=steps, seed=seed + 1000 * r, level=level, progress=progress)
+        cand = space.decode(res.code, resolution=resolution, level=level)
+        parts = major_parts(cand)
+        history.append({"steps": int(steps), "parts": parts, "check": res.check, "kept": parts <= current})
+        if parts <= current:
+            z, rec, current = res.code, cand, parts
+    return FittedMesh(z, rec, history, want)

@@ -176,9 +176,12 @@ class LatentSpace:
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None, refine: int = 0):
         """Encode then decode a garment mesh (canonical metres in and out); ``refine`` > 0 fits the code first
-        (`fit`, that many steps)."""
-        z = self.fit(mesh, seed, refine, level) if refine else self.encode(mesh, seed)
-        return self.decode(z, resolution, level)
+        (that many steps, and more while the decoded mesh has more pieces than the input: `fit.fit_and_decode`)."""
+        if refine:
+            from .fit import fit_and_decode
+
+            return fit_and_decode(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level).mesh
+        return self.decode(self.encode(mesh, seed), resolution, level)
 
     # ------------------------------------------------------------------------------------------- explore
     def sample(self, n: int, seed: int = 0, temperature: float = 1.0) -> np.ndarray:

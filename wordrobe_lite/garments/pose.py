@@ -1,0 +1,174 @@
+"""The arm pose of a garment: measure it, raise an A-pose garment's sleeves to the canonical T-pose and back.
+
+The latent space is trained on T-pose garments (WordRobe's garments are unposed, arms horizontal); garments made
+for a body in an A-pose (the arms lowered by 40-50 degrees, as the six in ``shared/real_garments``) have their
+sleeves where no training garment has any, and the encoder drops them.  Real garment pipelines unpose with the
+body's skinning weights (WordRobe and DrapeNet use SMPL's); here the body is the proxy of `garments.body`, so:
+
+* `estimate_arm_angle` finds the angle below horizontal of the sleeves: the candidate arm axes from the
+  shoulder joint (every degree in [-10, 70]) are scored by the garment area around them beside the torso, and the
+  estimate is the centre of the range of near-best axes (on generated garments posed at 30 / 45 / 60 degrees it
+  finds 29.5 / 44.5 / 59.5).  Short flared sleeves score alike over a wide range of axes (read too close to
+  horizontal), so the cuffs (`cuff_angle`: the sleeve openings' plane normals) decide where they say the sleeves
+  are horizontal, and the larger of the two angles is taken otherwise.  ``None`` when the garment has no sleeve
+  reaching past the shoulder (tank tops, skirts).
+* `set_arm_angle` turns the sleeves from one arm angle to another about the shoulder joints (the z axis through
+  them): each vertex by the full angle times its *arm weight*, a logistic of (distance to the torso -
+  distance to the arm) of the posed body proxy, as two-bone linear blend skinning would weight it.  Blending the
+  angle rather than positions keeps a sleeve's cross-section as it was where the weight is in between (the seam
+  at the shoulder), which is what linear blend skinning's "candy wrapper" loses.
+
+`raise_arms` and `lower_arms` are the two directions; `garments.io.align_to_canonical` (``pose="auto"``) raises
+the arms of imported tops, and `garments.io.from_canonical` lowers a reconstruction's arms again so that it
+overlays its input.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: Garments whose sleeves are within this many degrees of horizontal are left as they are.
+MIN_ANGLE_DEG = 5.0
+#: Softness (m) of the arm weight: the weight goes from 0.12 to 0.88 over 2 x this difference of distances.
+SKIN_WIDTH = 0.02
+#: The sleeve search: garment area within ``AXIS_RADIUS`` of the arm axis between ``AXIS_FROM`` and ``AXIS_TO``
+#: metres from the shoulder joint, of vertices beyond ``SIDE_MARGIN`` past the shoulder joint's |x| in the T-pose
+#: direction ... (all metres); a garment with less than ``MIN_SLEEVE_SHARE`` of its area there has no sleeves.
+AXIS_RADIUS = 0.10
+AXIS_FROM, AXIS_TO = 0.08, 0.45
+SIDE_MARGIN = 0.06
+MIN_SLEEVE_SHARE = 0.01
+#: Boundary loops centred this far (m) beyond a shoulder joint's |x| are cuffs (`cuff_angle`).
+CUFF_MARGIN = 0.03
+#: Axes scoring at least this share of the best score form the plateau whose centre is the estimate.
+PLATEAU = 0.97
+
+
+def _vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    out = np.zeros(len(vertices))
+    np.add.at(out, faces.reshape(-1), np.repeat(area / 3.0, 3))
+    return out
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip((p - a) @ ab / float(ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def estimate_arm_angle(mesh, fr=None) -> float | None:
+    """The sleeves' angle below horizontal in degrees (0: T-pose, about 45: A-pose), or None without sleeves.
+
+    ``mesh`` is in the canonical frame (metres; `garments.io.align_to_canonical` puts it there); ``fr`` is the body
+    frame (default `frame.frame()`).  Both sides are pooled (a garment has one pose).
+    """
+    from .frame import frame
+
+    fr = frame() if fr is None else fr
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    if len(f) == 0:
+        return None
+    area = _vertex_areas(v, f)
+    beside = {side: side * v[:, 0] > fr.shoulder_half_width + SIDE_MARGIN for side in (-1, 1)}
+    degrees = np.arange(-10.0, 70.5, 1.0)
+    scores = np.zeros(len(degrees))
+    for k, deg in enumerate(degrees):
+        for side in (-1, 1):
+            d = fr.with_arm_angle(float(deg)).arm_direction(side)
+            s = fr.shoulder(side)
+            near = beside[side] & (_segment_distance(v, s + AXIS_FROM * d, s + AXIS_TO * d) < AXIS_RADIUS)
+            scores[k] += float(area[near].sum())
+    if scores.max() < MIN_SLEEVE_SHARE * float(area.sum()):
+        return None
+    cuffs = cuff_angle(mesh, fr)
+    if cuffs is not None and cuffs < MIN_ANGLE_DEG:
+        return cuffs  # square cuffs say T-pose: a short flared sleeve scores alike over many axes (below)
+    # the centre of the plateau of near-best axes: a sleeve wider than the search radius keeps the best score over
+    # a range of angles, and the argmax alone sits at the range's end (biased 1-5 degrees towards horizontal)
+    plateau = float(degrees[scores >= PLATEAU * scores.max()].mean())
+    # a short sleeve fills little of the axis, and its score reads too close to horizontal; slanted real cuffs read
+    # too close to horizontal as well: the larger of the two
+    return float(np.clip(plateau if cuffs is None else max(plateau, cuffs), -10.0, 70.0))
+
+
+def cuff_angle(mesh, fr=None) -> float | None:
+    """The sleeves' angle below horizontal read from their cuffs, or None without cuffs: the mean over the boundary
+    loops centred beyond the shoulder joints (by more than ``CUFF_MARGIN``) of the angle of each loop's plane normal
+    (its points' least-variance axis), weighted by the loop's length.
+
+    Exact where a cuff is cut square to its sleeve (every generated garment: within 0.5 degrees at 0 and 45), but
+    real cuffs are often cut at a slant (the real t-shirt's read 28 degrees where its sleeves hang at about 50), so
+    `estimate_arm_angle` uses them only to recognise the T-pose.
+    """
+    from ..geometry.topology import boundary_loops
+    from .frame import frame
+
+    fr = frame() if fr is None else fr
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    num = den = 0.0
+    for loop in boundary_loops(mesh):
+        p = v[np.asarray(loop)]
+        c = p.mean(0)
+        side = 1 if c[0] > 0 else -1
+        if side * c[0] < fr.shoulder_half_width + CUFF_MARGIN or len(p) < 3:
+            continue
+        n = np.linalg.eigh(np.cov((p - c).T))[1][:, 0]
+        if n @ (c - fr.shoulder(side)) < 0:
+            n = -n
+        angle = float(np.degrees(np.arctan2(-n[1], side * n[0])))
+        if not -10.0 <= angle <= 70.0:  # an opening cut level with the hem (a long sleeve lowered past it), not a cuff
+            continue
+        length = float(np.linalg.norm(np.diff(np.vstack([p, p[:1]]), axis=0), axis=1).sum())
+        num += length * angle
+        den += length
+    return num / den if den > 0 else None
+
+
+def arm_weights(vertices, angle_deg: float, fr=None) -> np.ndarray:
+    """Per vertex ``(N,)`` in [0, 1]: how much it moves with its side's arm when the arms are at ``angle_deg``
+    (a logistic of distance to the torso minus distance to the arm, on the posed body proxy)."""
+    from .body import body_sdf
+    from .frame import frame
+
+    fr = (frame() if fr is None else fr).with_arm_angle(float(angle_deg))
+    p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    d_torso = body_sdf(p, fr, arms=False)
+    side = np.where(p[:, 0] >= 0, 1, -1)
+    d_arm = np.full(len(p), np.inf)
+    for s in (-1, 1):
+        m = side == s
+        tip = fr.shoulder(s) + (fr.arm_length + fr.hand_length) * fr.arm_direction(s)
+        d_arm[m] = _segment_distance(p[m], fr.shoulder(s), tip) - fr.upper_arm_radius
+    return 1.0 / (1.0 + np.exp(-np.clip((d_torso - d_arm) / SKIN_WIDTH, -50, 50)))
+
+
+def set_arm_angle(vertices, from_deg: float, to_deg: float, fr=None) -> np.ndarray:
+    """Vertices ``(N, 3)`` with the sleeves turned from arm angle ``from_deg`` to ``to_deg`` (module docstring)."""
+    from .frame import frame
+
+    fr = frame() if fr is None else fr
+    p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    w = arm_weights(p, from_deg, fr)
+    side = np.where(p[:, 0] >= 0, 1.0, -1.0)
+    # raising a left arm (+X) is a counter-clockwise turn about +Z, a right arm's a clockwise one
+    theta = np.radians(float(from_deg) - float(to_deg)) * w * side
+    pivot = np.stack([side * fr.shoulder_half_width, np.full(len(p), fr.shoulder_y), np.zeros(len(p))], axis=1)
+    rel = p - pivot
+    c, s = np.cos(theta), np.sin(theta)
+    out = p.copy()
+    out[:, 0] = pivot[:, 0] + c * rel[:, 0] - s * rel[:, 1]
+    out[:, 1] = pivot[:, 1] + s * rel[:, 0] + c * rel[:, 1]
+    return out
+
+
+def raise_arms(vertices, angle_deg: float, fr=None) -> np.ndarray:
+    """An A-pose garment's vertices (sleeves at ``angle_deg``) in the T-pose."""
+    return set_arm_angle(vertices, angle_deg, 0.0, fr)
+
+
+def lower_arms(vertices, angle_deg: float, fr=None) -> np.ndarray:
+    """A T-pose garment's vertices with the sleeves lowered to ``angle_deg`` (the inverse of `raise_arms`, up to
+    the blend at the shoulder)."""
+    return set_arm_angle(vertices, 0.0, angle_deg, fr)
