@@ -30,9 +30,9 @@ import numpy as np
 MIN_ANGLE_DEG = 5.0
 #: Softness (m) of the arm weight: the weight goes from 0.12 to 0.88 over 2 x this difference of distances.
 SKIN_WIDTH = 0.02
-#: The sleeve search: garment area within ``AXIS_RADIUS`` of the arm axis between ``AXIS_FROM`` and ``AXIS_TO``
-#: metres from the shoulder joint, of vertices beyond ``SIDE_MARGIN`` past the shoulder joint's |x| in the T-pose
-#: direction ... (all metres); a garment with less than ``MIN_SLEEVE_SHARE`` of its area there has no sleeves.
+#: The sleeve search (metres): the garment area within ``AXIS_RADIUS`` of a candidate arm axis, between
+#: ``AXIS_FROM`` and ``AXIS_TO`` from the shoulder joint, counting only vertices more than ``SIDE_MARGIN`` beyond
+#: the shoulder joint's |x| (not the torso); below ``MIN_SLEEVE_SHARE`` of the garment's area: no sleeves.
 AXIS_RADIUS = 0.10
 AXIS_FROM, AXIS_TO = 0.08, 0.45
 SIDE_MARGIN = 0.06
@@ -44,17 +44,18 @@ PLATEAU = 0.97
 
 
 def _vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    """A third of the area of each face, gathered on its vertices (N,)."""
+    from ..geometry.mesh import face_areas
+
     out = np.zeros(len(vertices))
-    np.add.at(out, faces.reshape(-1), np.repeat(area / 3.0, 3))
+    np.add.at(out, faces.reshape(-1), np.repeat(face_areas(vertices, faces) / 3.0, 3))
     return out
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    t = np.clip((p - a) @ ab / float(ab @ ab), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+    from .fields import tapered_capsule
+
+    return tapered_capsule(p, a, b, 0.0, 0.0)
 
 
 def estimate_arm_angle(mesh, fr=None) -> float | None:
