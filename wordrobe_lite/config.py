@@ -21,6 +21,8 @@ from dataclasses import dataclass
 PRESETS = ("tiny", "default", "paper")
 #: Frame presets of imported meshes (`wordrobe_lite.garments.io.align_to_canonical`).
 FRAME_PRESETS = ("auto", "canonical", "korosteleva", "makehuman", "smpl")
+#: Arm pose handling of imported meshes (`wordrobe_lite.garments.io.align_to_canonical`, `garments.pose`).
+POSE_MODES = ("auto", "keep")
 
 
 def config_differences(saved: dict, now: dict, ignore=()) -> list[str]:

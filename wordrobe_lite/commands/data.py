@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from ..config import FRAME_PRESETS, PRESETS
+from ..config import FRAME_PRESETS, POSE_MODES, PRESETS
 from . import HelpFormatter
 
 
@@ -48,7 +48,7 @@ def add_parser(subparsers) -> None:
     i.add_argument("--frame", choices=FRAME_PRESETS, default="auto",
                    help="source frame preset (see wordrobe_lite.garments.io)")
     i.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
-    i.add_argument("--pose", choices=("auto", "keep"), default="auto",
+    i.add_argument("--pose", choices=POSE_MODES, default="auto",
                    help="auto raises the sleeves of A-pose tops to the canonical T-pose; keep leaves them")
     i.add_argument("--category", default=None, help="category of all inputs (default: guessed from file names)")
     i.add_argument("--group", choices=("seen", "unseen"), default="unseen", help="group of the imported garments")

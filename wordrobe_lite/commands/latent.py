@@ -4,7 +4,7 @@ Training and evaluation are the groups of `wordrobe_lite.commands.train` and `wo
 """
 from __future__ import annotations
 
-from ..config import FRAME_PRESETS
+from ..config import FRAME_PRESETS, POSE_MODES
 
 
 def add_parser(subparsers) -> None:
@@ -36,8 +36,9 @@ def add_parser(subparsers) -> None:
         q.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="source frame preset of the input meshes")
         q.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
         q.add_argument("--category", default=None, help="garment category (default: guessed from the name)")
-        q.add_argument("--pose", choices=("auto", "keep"), default="auto",
-                       help="arm pose of the input: auto raises the sleeves of an A-pose top to the T-pose the latent space knows (and lowers them again in the output), keep leaves them")
+        q.add_argument("--pose", choices=POSE_MODES, default="auto",
+                       help="arm pose of the input: auto raises the sleeves of an A-pose top to the T-pose the "
+                            "latent space knows (and lowers them again in the output), keep leaves them")
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it, fit the code "
@@ -93,7 +94,10 @@ def _load_mesh(path, args, with_report: bool = False):
 
 
 def _decode(space, z, path, args):
-    mesh = space.decode(z, resolution=args.resolution, level=args.level)
+    return _nonempty(space.decode(z, resolution=args.resolution, level=args.level), path, args)
+
+
+def _nonempty(mesh, path, args):
     if len(mesh.faces) == 0:
         raise ValueError(f"the decoded surface for {path} is empty (the UDF never gets close to 0): the model in "
                          f"{args.model or 'pretrained'} is undertrained; train longer or try another --resolution")
@@ -165,9 +169,7 @@ def _reconstruct(args) -> int:
             if k or r["parts"] > fitted.want:
                 print(f"fit round {k + 1}: the decoded mesh has {r['parts']} piece(s), the input {fitted.want}"
                       + ("" if r["kept"] else "; not taken"))
-        rec = fitted.mesh
-        if len(rec.faces) == 0:
-            rec = _decode(space, fitted.code, out, args)  # raises the empty-surface error
+        rec = _nonempty(fitted.mesh, out, args)
     else:
         rec = _decode(space, _code(space, mesh, args), out, args)
     from ..fileio import write_obj

@@ -8,7 +8,7 @@ at once (`wordrobe_lite.text.garment.write_outputs`).
 """
 from __future__ import annotations
 
-from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, MappingConfig
+from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, POSE_MODES, MappingConfig
 from .train import train_subparsers
 
 EMBEDDERS = ("minilm-lit", "clip")
@@ -102,7 +102,7 @@ def add_parser(subparsers) -> None:
     e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
     e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
-    e.add_argument("--pose", choices=("auto", "keep"), default="auto",
+    e.add_argument("--pose", choices=POSE_MODES, default="auto",
                    help="mesh input: auto raises the sleeves of an A-pose top to the T-pose, keep leaves them")
     from ..latent.fit import FIT_STEPS
 

@@ -46,12 +46,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import FRAME_PRESETS
+from ..config import FRAME_PRESETS, POSE_MODES
 from ..geometry.mesh import MESH_SUFFIXES
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
-POSES = ("auto", "keep")
+POSES = POSE_MODES
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01}
 MAKEHUMAN_FLOOR_Y = -0.82  # metres, y of the feet in MakeHuman's frame
 DEFAULT_MAX_FACES = 20_000

@@ -1,8 +1,8 @@
 """The arm pose of a garment: measure it, raise an A-pose garment's sleeves to the canonical T-pose and back.
 
 The latent space is trained on T-pose garments (WordRobe's garments are unposed, arms horizontal); garments made
-for a body in an A-pose (the arms lowered by 40-50 degrees, as the six in ``shared/real_garments``) have their
-sleeves where no training garment has any, and the encoder drops them.  Real garment pipelines unpose with the
+for a body in an A-pose (the arms lowered by 40-60 degrees: the real jacket and t-shirt of ``shared/real_garments``
+at 59 and 49.5) have their sleeves where no training garment has any, and the encoder drops them.  Real garment pipelines unpose with the
 body's skinning weights (WordRobe and DrapeNet use SMPL's); here the body is the proxy of `garments.body`, so:
 
 * `estimate_arm_angle` finds the angle below horizontal of the sleeves: the candidate arm axes from the
