@@ -6,10 +6,11 @@ CLOTH3D analogue: garments made by people, in A-pose, never seen in training) an
         [--resolution 128] [--json results/latent_default_real.json] [--png docs/latent_real.png]
 
 Each mesh is aligned to the canonical frame (``wordrobe_lite.garments.io.prepare_mesh``, frame, units and arm
-pose detected: the A-pose tops get their sleeves raised to the T-pose, ``arm_angle_deg``), encoded, decoded with MeshUDF and compared in network units: CD (squared) and P2S (reconstruction
--> input), next to two fixed baselines: the decoded mean training code and a constant open cylinder.  With
-``--refine N`` (default 100) each code is also fitted to its garment (`LatentSpace.fit`, N steps) and decoded
-again: ``refined_cd`` / ``refined_p2s``.
+pose detected: the A-pose tops get their sleeves raised to the T-pose, ``arm_angle_deg``), encoded, decoded with
+MeshUDF and compared in network units: CD (squared) and P2S (reconstruction -> input), next to two fixed
+baselines: the decoded mean training code and a constant open cylinder.  With ``--refine N`` (default 100) each
+code is also fitted to its garment (`latent.fit.fit_and_decode`: N steps, more while the mesh has pieces the
+garment lacks) and decoded again: ``refined_cd`` / ``refined_p2s``.
 """
 from __future__ import annotations
 

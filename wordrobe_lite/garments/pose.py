@@ -2,8 +2,9 @@
 
 The latent space is trained on T-pose garments (WordRobe's garments are unposed, arms horizontal); garments made
 for a body in an A-pose (the arms lowered by 40-60 degrees: the real jacket and t-shirt of ``shared/real_garments``
-at 59 and 49.5) have their sleeves where no training garment has any, and the encoder drops them.  Real garment pipelines unpose with the
-body's skinning weights (WordRobe and DrapeNet use SMPL's); here the body is the proxy of `garments.body`, so:
+at 59 and 49.5) have their sleeves where no training garment has any, and the encoder drops them.  Real garment
+pipelines unpose with the body's skinning weights (WordRobe and DrapeNet use SMPL's); here the body is the proxy of
+`garments.body`, so:
 
 * `estimate_arm_angle` finds the angle below horizontal of the sleeves: the candidate arm axes from the
   shoulder joint (every degree in [-10, 70]) are scored by the garment area around them beside the torso, and the
