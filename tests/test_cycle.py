@@ -217,3 +217,53 @@ def test_a_residual_encoder_head_starts_as_the_old_encoder_trains_and_ships_in_t
     assert plain.config.encoder_head == 0 and plain.model.encoder.head_in is None
     with pytest.raises(ValueError, match="head"):
         CycleConfig(head=-1)
+
+
+def test_part_twins_join_the_training_garments_but_not_the_synthetic_codes_or_the_statistics(cycled, tmp_path):
+    import json
+    import shutil
+
+    from wordrobe_lite.data.dataset import open_dataset
+    from wordrobe_lite.latent.checkpoint import read_model
+    from wordrobe_lite.latent.cycle import refine_encoder
+
+    data, run, out, path = cycled
+    # the tiny run's training tubes, relabelled as tees, so that each gets a (generated) sleeveless twin
+    tees = tmp_path / "data"
+    shutil.copytree(data, tees)
+    index = json.loads((tees / "index.json").read_text())
+    for e in index["garments"]:
+        e["category"] = "tee" if e["category"] == "skirt_2_panels" else e["category"]
+    (tees / "index.json").write_text(json.dumps(index))
+    n_train = sum(e["split"] == "train" and e["category"] == "tee" for e in index["garments"])
+    twin_path = refine_encoder(run, tees, tmp_path / "cyc", dataclasses.replace(CFG, twins=True), seed=0,
+                               progress=False)
+    twins = open_dataset(tmp_path / "cyc" / "twins")
+    assert len(twins) == n_train and {e["category"] for e in twins.entries} == {"tee_sleeveless"}
+    got, plain = read_model(twin_path), read_model(path)
+    assert got["info"]["encoder_cycle"]["twins"] == n_train and plain["info"]["encoder_cycle"]["twins"] == 0
+    assert int(got["latent_stats"]["n"]) == int(plain["latent_stats"]["n"])  # statistics of the model's garments
+    with np.load(out / "pairs.npz") as a, np.load(tmp_path / "cyc" / "pairs.npz") as b:
+        assert np.array_equal(a["z"], b["z"])  # the synthetic codes are the base model's, twins or not
+    enc = [k for k in got["model"] if k.startswith("encoder.")]
+    assert any(not torch.equal(got["model"][k], plain["model"][k]) for k in enc)  # the twins did train it
+
+
+def test_twin_contrast_queries_lie_on_the_part_one_twin_lacks_with_its_exact_distance(tmp_path):
+    from wordrobe_lite.config import DataConfig
+    from wordrobe_lite.data import dataset
+    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.garments.frame import frame, to_network
+    from wordrobe_lite.geometry.mesh import to_network_mesh
+    from wordrobe_lite.latent.cycle import CONTRAST_GAP, twin_contrast
+
+    src = dataset.make_dataset(tmp_path / "src", 2, seed=0, categories=["tee"], workers=1, config=DataConfig.tiny(),
+                               progress=False)
+    ids = [e["id"] for e in src.select(split="train")]
+    tw = dataset.make_twins(tmp_path / "src", tmp_path / "tw", ids=ids, workers=1, progress=False)
+    got = twin_contrast(tmp_path / "src", ids, tw)
+    q, u = got[len(ids)]  # the sleeveless twin, queried at the tee's sleeves
+    shoulder = to_network(np.array([[frame().shoulder_half_width, 0.0, 0.0]]))[0, 0]
+    assert len(q) > 1000 and np.mean(np.abs(q[:, 0]) > shoulder) > 0.8  # the sleeves (most beyond the shoulder) ...
+    exact = unsigned_distance(to_network_mesh(tw.mesh(tw.entries[0])), q[:200])[0]
+    assert np.allclose(u[:200], exact, atol=1e-6) and u.min() > CONTRAST_GAP  # ... at their distance to the twin

@@ -215,3 +215,22 @@ def test_group_names_stand_for_their_categories():
     assert dataset.resolve_categories(None) == list(garments.CATEGORIES)
     with pytest.raises(ValueError, match="groups 'seen' and 'unseen'"):
         dataset.resolve_categories(["tees"])
+
+
+def test_part_twins_of_the_training_garments_are_built_resumed_and_refused_without_partners(tmp_path):
+    src = dataset.make_dataset(tmp_path / "src", 2, seed=0, categories=["tee", "skirt_2_panels"], workers=1,
+                               config=CFG, progress=False)
+    tees = [e for e in src.select(split="train") if e["category"] == "tee"]
+    tw = dataset.make_twins(tmp_path / "src", tmp_path / "tw", workers=1, progress=False)
+    assert tees and [e["twin_of"] for e in tw.entries] == [e["id"] for e in tees]  # skirts have no partner
+    assert all(e["category"] == "tee_sleeveless" and e["source"] == "twin" and e["split"] == "train"
+               and e["group"] == "seen" for e in tw.entries)
+    a, b = src.arrays(tees[0]), tw.arrays(tw.entries[0])
+    assert a["points"].shape == b["points"].shape and a["fine_udf"].shape == b["fine_udf"].shape
+    assert np.abs(b["points"][:, 0]).max() < np.abs(a["points"][:, 0]).max() - 0.1  # the sleeves are gone
+    before = _files(tmp_path / "tw")
+    dataset.make_twins(tmp_path / "src", tmp_path / "tw", workers=1, progress=False)  # complete: nothing rebuilt
+    assert _files(tmp_path / "tw") == before
+    with pytest.raises(ValueError, match="no procedural training garment of a category with a part twin"):
+        dataset.make_twins(tmp_path / "src", tmp_path / "none", ids=[e["id"] for e in src.select(categories="skirt_2_panels")],
+                           workers=1, progress=False)

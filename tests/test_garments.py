@@ -232,3 +232,32 @@ def test_clip_by_field_and_loops_on_a_grid():
     bad = trimesh.Trimesh(np.eye(3).tolist() + [[0, 0, 0], [1, 1, 1]], [[0, 1, 2], [0, 1, 3], [1, 0, 4]],
                           process=False)
     assert not topology.edge_manifold(bad)
+
+
+def test_a_part_twin_is_the_same_garment_with_the_part_added_or_removed():
+    import trimesh
+
+    from wordrobe_lite.garments.generator import generate_twin
+
+    fr = frame()
+    hooded = garments.generate("jacket_hood", 3)
+    twin = generate_twin("jacket_hood", 3, "jacket")
+    assert twin.category == "jacket" and twin.seed == 3
+    shared = set(hooded.params) & set(twin.params)
+    assert shared and all(twin.params[k] == hooded.params[k] for k in shared)  # in range for both: copied
+    top = lambda m: float(m.vertices[:, 1].max())  # noqa: E731
+    assert top(hooded.mesh) > fr.chin_y + 0.2 and top(twin.mesh) < fr.chin_y + 0.05  # the hood is gone ...
+    v = np.asarray(twin.mesh.vertices)
+    body = v[v[:, 1] < fr.shoulder_y - 0.1]
+    d = trimesh.proximity.closest_point(hooded.mesh, body[::4])[1]
+    other = trimesh.proximity.closest_point(garments.generate("jacket", 3).mesh, body[::4])[1]
+    # ... and the body (folds included) is the hooded jacket's, far closer than the jacket of the same seed's
+    assert np.percentile(d, 95) < 0.005 and np.median(other) > 3 * np.median(d)
+    # and back: a twin of a jacket grows a hood; a tee's twin loses its sleeves; twins are reproducible
+    assert top(generate_twin("jacket", 3, "jacket_hood").mesh) > fr.chin_y + 0.2
+    half_width = lambda m: float(np.abs(m.vertices[:, 0]).max())  # noqa: E731
+    assert half_width(garments.generate("tee", 4).mesh) > 0.4 > half_width(generate_twin("tee", 4, "tee_sleeveless").mesh)
+    again = generate_twin("jacket_hood", 3, "jacket")
+    assert np.array_equal(again.mesh.vertices, twin.mesh.vertices) and np.array_equal(again.mesh.faces, twin.mesh.faces)
+    with pytest.raises(ValueError, match="unknown garment category"):
+        generate_twin("jacket_hood", 3, "cape")

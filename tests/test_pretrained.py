@@ -34,11 +34,12 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: with the encoder's code the fresh hooded tee still decodes without its hood (CD 65e-4 where its
+#: Open in issue 10: with the encoder's code the fresh hooded tee still decodes without its hood (CD 61e-4 where its
 #: own fit gives 10e-4), so the dress's reconstruction is about as close to it as its own and the neighbour test
-#: fails there (session-14 shipped model, the cycle stage with a residual encoder head; results/latent_diagnosis.md,
-#: session 14).  The cylinder margin now holds on both groups (unseen mean P2S 0.010 against the cylinder's 0.061:
-#: 6.1x; the session-13 model had 2.7x: its dress and jumpsuit grew a hood).  The fitted path below meets the
+#: fails there (session-16 shipped model: the cycle stage with a residual encoder head and part twins; its hood
+#: region now reads within a voxel of the surface, a faint hood MeshUDF does not extract; results/latent_diagnosis.md,
+#: sessions 14 and 16).  The cylinder margin holds on both groups (unseen mean P2S 0.012 against the cylinder's 0.061:
+#: 5.1x; the session-13 model had 2.7x: its dress and jumpsuit grew a hood).  The fitted path below meets the
 #: neighbour test too, and is what `wordrobe reconstruct` runs by default.  The xfail is strict, so it fails
 #: loudly once a model meets the goal and the marker is then removed.
 OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"

@@ -321,6 +321,10 @@ class CycleConfig(_Presets):
     weight: float = 1.0         # weight of the synthetic (cycle) term against the training garments' L_dist
     head: int = 0               # > 0: give the encoder a residual MLP head of this width first (LatentConfig.encoder_head;
                                 # kept if the model already has one), trained with the rest of the encoder
+    twins: bool = False         # add each training garment's part twin (data.dataset.make_twins: the same design with a
+                                # hood, sleeves or a waistband added or removed) to the training-garment term
+    contrast: float = 0.25      # with twins: the share of a paired garment's queries drawn where its twin differs
+                                # (latent.cycle.twin_contrast: a hoodless jacket queried at its twin's hood)
 
     def __post_init__(self):
         _at_least(self, 1, "samples", "sets", "steps", "batch_size", "warmup", "queries")
@@ -334,6 +338,8 @@ class CycleConfig(_Presets):
                              f"{self.sampling!r}")
         if self.part_delta not in ("pair", "category"):
             raise ValueError(f"CycleConfig.part_delta must be 'pair' or 'category', got {self.part_delta!r}")
+        if not 0.0 <= float(self.contrast) < 1.0:
+            raise ValueError(f"CycleConfig.contrast must be in [0, 1), got {self.contrast}")
         if int(self.samples) < int(self.batch_size):
             raise ValueError(f"CycleConfig.samples ({self.samples}) must be at least batch_size ({self.batch_size})")
 

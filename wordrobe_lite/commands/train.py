@@ -48,7 +48,8 @@ def add_parser(subparsers) -> None:
                     "(analogies z_i + z_j - z_k of training codes, parts moved between garments, or the training "
                     "codes' Gaussian up to temperature t_max), decoded to surface points, and the encoder (decoders "
                     "frozen) learns to map them to codes that decode the same UDF while every training garment keeps "
-                    "fitting its exact UDF. Writes "
+                    "fitting its exact UDF (with --twins, so do their part twins: the same garments with a hood, "
+                    "sleeves or a waistband added or removed). Writes "
                     "checkpoint.pt, pairs.npz and model.pt into --out; an interrupted run continues with --resume.")
     c.add_argument("--model", required=True, help="a run folder of `wordrobe train latent` or a model file")
     c.add_argument("--data", required=True, help="the dataset the model was trained on")
@@ -61,6 +62,12 @@ def add_parser(subparsers) -> None:
                    help="with --sampling parts: move two garments' difference or two categories' mean difference")
     c.add_argument("--head", type=int, metavar="WIDTH",
                    help="give the encoder a residual MLP head of this width first (0: none; default: the preset's)")
+    c.add_argument("--twins", action="store_true",
+                   help="add each training garment's part twin (a hood, sleeves or a waistband added or removed; "
+                        "built into --out/twins) to the training garments")
+    c.add_argument("--contrast", type=float, metavar="SHARE",
+                   help="with --twins: the share of a paired garment's queries drawn where its twin differs "
+                        "(default: the preset's)")
     c.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
     c.add_argument("--seed", type=int, default=0, help="random seed (same seed, same encoder)")
     c.add_argument("--threads", type=int, help="torch CPU threads")
@@ -81,6 +88,10 @@ def _train_cycle(args) -> int:
         config = dataclasses.replace(config, part_delta=args.part_delta)
     if args.head is not None:
         config = dataclasses.replace(config, head=args.head)
+    if args.twins:
+        config = dataclasses.replace(config, twins=True)
+    if args.contrast is not None:
+        config = dataclasses.replace(config, contrast=args.contrast)
     if args.threads:
         import torch
 

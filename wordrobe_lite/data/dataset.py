@@ -180,6 +180,37 @@ def _build_job(job: dict) -> dict:
     return write_garment(Path(job["root"]), entry, g.mesh, config_from_dict(job["config"]), udf_rng(job["seed"]))
 
 
+def _run_jobs(jobs: list[dict], fn, desc: str, workers: int, progress: bool) -> dict:
+    """Run ``fn(job)`` for every job (in ``workers`` spawned processes when > 1); ``{entry id: entry}``."""
+    from tqdm.auto import tqdm
+
+    out: dict = {}
+    if not jobs:
+        return out
+    bar = tqdm(total=len(jobs), desc=desc, unit="garment", disable=not progress)
+    try:
+        if workers == 1 or len(jobs) == 1:
+            for job in jobs:
+                e = fn(job)
+                out[e["id"]] = e
+                bar.update()
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            # spawn: safe even when the caller has torch/OpenMP threads running (fork would copy them)
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+                futures = [pool.submit(fn, job) for job in jobs]
+                for fut in as_completed(futures):
+                    e = fut.result()
+                    out[e["id"]] = e
+                    bar.update()
+    finally:
+        bar.close()
+    return out
+
+
 def _splits(n: int, test_fraction: float, seen: bool) -> list[str]:
     if not seen:
         return ["test"] * n
@@ -312,32 +343,76 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
                 shutil.rmtree(folder)  # incomplete (files deleted by hand): rebuild it
             jobs.append(job)
 
-    if jobs:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(jobs), desc=f"garments -> {root.name}", unit="garment", disable=not progress)
-        try:
-            if workers == 1 or len(jobs) == 1:
-                for job in jobs:
-                    entries[job["id"]] = _build_job(job)
-                    bar.update()
-            else:
-                import multiprocessing
-                from concurrent.futures import ProcessPoolExecutor, as_completed
-
-                # spawn: safe even when the caller has torch/OpenMP threads running (fork would copy them)
-                ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-                    futures = [pool.submit(_build_job, job) for job in jobs]
-                    for fut in as_completed(futures):
-                        e = fut.result()
-                        entries[e["id"]] = e
-                        bar.update()
-        finally:
-            bar.close()
+    entries.update(_run_jobs(jobs, _build_job, f"garments -> {root.name}", workers, progress))
 
     ordered = [entries[f"{c}_{i:04d}"] for c in cats for i in range(per_category)] + imported  # keep imports
     write_index(root, seed, cfg, ordered, extra={"categories": cats, "arm_angle_deg": float(arm_angle_deg)})
+    return open_dataset(root)
+
+
+def _twin_job(job: dict) -> dict:
+    """Generate and write one part twin (runs in a worker process)."""
+    from ..garments.generator import generate_twin
+
+    g = generate_twin(job["twin_of_category"], job["seed"], job["category"])
+    entry = {k: job[k] for k in ("id", "category", "group", "split", "seed", "path", "index", "arm_angle_deg",
+                                 "dataset_seed", "config_digest", "twin_of")}
+    entry.update(params=g.params, captions=list(g.captions), source="twin")
+    return write_garment(Path(job["root"]), entry, g.mesh, config_from_dict(job["config"]), udf_rng(job["seed"]))
+
+
+def make_twins(data, out, ids=None, workers: int | None = None, progress: bool = True) -> "Dataset":
+    """Build (or resume) in ``out`` the part twins of the training garments of the dataset ``data``.
+
+    For each procedural training garment (or each of ``ids``) whose category has a partner among the seen
+    categories that differs by one part (`garments.params.part_pairs`: jacket / jacket_hood, tee /
+    tee_sleeveless, dress_sleeveless / wb_dress_sleeveless), the same garment as the partner category
+    (`garments.generator.generate_twin`: the design and fold noise shared, the part added or removed), with the
+    ground truth of ``data``'s config.  Twins stay within the seen categories.  Entries: ``source "twin"``,
+    ``twin_of`` (the garment's id), ``split "train"``.  Used by the cycle stage (``CycleConfig.twins``).
+    """
+    from .. import garments
+    from ..garments.params import part_pairs
+
+    src = open_dataset(data)
+    root = Path(out)
+    partner = {}
+    for a, b, _ in part_pairs(garments.SEEN):
+        partner[a], partner[b] = b, a
+    chosen = src.select(group="seen", split="train") if ids is None else [src.entry(i) for i in ids]
+    chosen = [e for e in chosen if e.get("source", "procedural") == "procedural" and e["category"] in partner]
+    if not chosen:
+        raise ValueError(f"{data} has no procedural training garment of a category with a part twin "
+                         f"({', '.join(sorted(partner))})")
+    cfg = dict(src.index["config"])
+    digest = _digest(cfg, 0.0)
+    _prepare_out(root, overwrite=False)
+    _remove_tmp(root)
+    jobs, entries = [], {}
+    for e in chosen:
+        tgt = partner[e["category"]]
+        gid = f"{e['id']}_as_{tgt}"
+        job = {"root": str(root), "id": gid, "category": tgt, "group": "seen", "split": "train",
+               "index": int(e.get("index", 0)), "seed": int(e["seed"]), "path": f"{tgt}/{gid}",
+               "arm_angle_deg": 0.0, "dataset_seed": src.index.get("seed"), "config_digest": digest, "config": cfg,
+               "twin_of": e["id"], "twin_of_category": e["category"]}
+        folder = root / job["path"]
+        if folder.exists():
+            meta = fileio.read_json(folder / "meta.json") if (folder / "meta.json").is_file() else None
+            if meta is not None and (meta.get("twin_of"), meta.get("config_digest"), meta.get("seed")) != (
+                    e["id"], digest, job["seed"]):
+                raise ValueError(f"{folder} holds a twin of another garment or config; choose another folder")
+            if meta is not None and _folder_complete(folder):
+                entries[gid] = meta
+                continue
+            shutil.rmtree(folder)
+        jobs.append(job)
+    if workers is None:
+        workers = min(2, os.cpu_count() or 1)
+    entries.update(_run_jobs(jobs, _twin_job, f"part twins -> {root.name}", max(1, int(workers)), progress))
+    order = [f"{e['id']}_as_{partner[e['category']]}" for e in chosen]
+    write_index(root, src.index.get("seed", 0), cfg, [entries[i] for i in order],
+                extra={"twins_of": str(Path(data))})
     return open_dataset(root)
 
 

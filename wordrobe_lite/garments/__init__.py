@@ -5,10 +5,10 @@
 see `generator`, `builder` (geometry), `params` (design parameters), `captions`, `body` and `topology`.
 """
 from .frame import NET_CENTER, NET_SCALE, Frame, frame, from_network, to_network
-from .generator import Garment, generate
+from .generator import Garment, generate, generate_twin
 from .params import CATEGORIES, SEEN, UNSEEN, param_space, sample_params
 
 __all__ = [
     "NET_CENTER", "NET_SCALE", "Frame", "frame", "from_network", "to_network",
-    "CATEGORIES", "SEEN", "UNSEEN", "Garment", "generate", "param_space", "sample_params",
+    "CATEGORIES", "SEEN", "UNSEEN", "Garment", "generate", "generate_twin", "param_space", "sample_params",
 ]

@@ -27,7 +27,7 @@ from ..geometry import topology
 from ..geometry.mesh import weld
 from .captions import captions as make_captions
 from .frame import frame
-from .params import apply_overrides, check_category, rng_for, sample_params
+from .params import apply_overrides, check_category, param_space, rng_for, sample_params
 
 #: Face count the voxel size is tuned for (meshes land within about 5k-20k faces).
 TARGET_FACES = 11_000
@@ -121,12 +121,41 @@ def generate(category: str, seed: int, arm_angle_deg: float = 0.0, overrides: di
     ``overrides`` pins design parameters (see `params.param_space`); a bad category, parameter name or value
     raises ValueError listing the valid choices.
     """
-    import trimesh
-
     check_category(category)
     fr = frame(float(arm_angle_deg))
     P = apply_overrides(category, sample_params(category, seed), overrides)
-    design = builder.build(category, P, fr, rng_for(category, seed, stream=1))
+    return _garment(category, seed, P, fr, rng_for(category, seed, stream=1), arm_angle_deg)
+
+
+def generate_twin(category: str, seed: int, target: str, arm_angle_deg: float = 0.0) -> Garment:
+    """The garment of category ``target`` that is garment ``(category, seed)`` with one part added or removed.
+
+    Every design parameter the two categories share is copied from ``(category, seed)`` (clipped to
+    ``target``'s range), the rest is drawn as for ``(target, seed)``, and the builder's fold noise is that of
+    ``(category, seed)``: ``generate_twin("jacket_hood", s, "jacket")`` is the jacket of ``s`` without its hood.
+    Such matched pairs show a model a part apart from the garment that wears it (`latent.cycle`).
+    """
+    check_category(category)
+    check_category(target)
+    fr = frame(float(arm_angle_deg))
+    src = sample_params(category, seed)
+    P = sample_params(target, seed)
+    for name, spec in param_space(target).items():
+        if name in src:
+            v = src[name]
+            if spec["type"] == "float":
+                v = round(float(np.clip(v, spec["low"], spec["high"])), 4)
+            elif v not in spec["choices"]:
+                continue
+            P[name] = v
+    return _garment(target, seed, P, fr, rng_for(category, seed, stream=1), arm_angle_deg)
+
+
+def _garment(category: str, seed: int, P: dict, fr, rng: np.random.Generator, arm_angle_deg: float) -> Garment:
+    """Build, mesh and caption one design (`generate` steps 2-5)."""
+    import trimesh
+
+    design = builder.build(category, P, fr, rng)
     v0, f0 = _extract(design, COARSE_VOXEL)
     voxel = float(np.clip(COARSE_VOXEL * np.sqrt(max(len(f0), 1) / TARGET_FACES), MIN_VOXEL, MAX_VOXEL))
     verts, faces = _extract(design, voxel)

@@ -76,6 +76,22 @@ def _spec_choice(choices, doc: str) -> dict:
     return {"type": "choice", "choices": list(choices), "doc": doc}
 
 
+def part_pairs(categories) -> list:
+    """The pairs of categories that differ by one added part, read from their names: ``(without, with, part)``
+    whenever the ``_``-separated words of ``with`` are those of ``without`` plus one (``("jacket", "jacket_hood",
+    "hood")``, ``("tee", "tee_sleeveless", "sleeveless")``, ``("dress_sleeveless", "wb_dress_sleeveless", "wb")``
+    among the seen categories)."""
+    cats = sorted(set(str(c) for c in categories))
+    words = {c: set(c.split("_")) for c in cats}
+    out = []
+    for a in cats:
+        for b in cats:
+            extra = words[b] - words[a]
+            if words[a] < words[b] and len(extra) == 1:
+                out.append((a, b, next(iter(extra))))
+    return out
+
+
 def check_category(category: str) -> Features:
     """The `Features` of ``category``; ValueError listing the valid names otherwise."""
     if category not in FEATURES:

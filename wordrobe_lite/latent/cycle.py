@@ -17,6 +17,16 @@ decoded to points on its surface (`evaluate.projected_points`, no meshing), and 
   code are the teacher, at queries near the surface and uniform in the cube), and
 * every training garment, encoded, must still decode to its exact UDF (its stored ground-truth queries).
 
+With ``CycleConfig.twins`` the training garments' *part twins* join the second term
+(`wordrobe_lite.data.dataset.make_twins`, built into ``out/twins``): each training jacket rebuilt with a hood,
+each hooded jacket without it, each tee without sleeves and so on, design and folds shared, so the only
+difference within a pair is the part, and a share of each paired garment's queries lies where its twin differs
+(`twin_contrast`).  The encoder without them read a hood from the jacket around it (a fresh hoodless jacket
+decoded a hood region within one voxel of the surface, a hooded jacket with its hood points removed kept its
+hood); matched pairs leave the part's own points as the only evidence (the idea of counterfactually augmented
+data, Kaushik et al., ICLR 2020).  The twins are ground truth, not decoded surfaces, and stay within the seen
+categories.
+
 Matching UDFs rather than codes matters: many codes decode nearly the same surface, and regressing the codes
 themselves gave blurred UDFs that MeshUDF tears apart (measured in the diagnosis).  This is the encoder-inversion
 idea of GAN inversion (e.g. Zhu et al., "In-Domain GAN Inversion", ECCV 2020: an encoder trained on the generator's
@@ -39,12 +49,19 @@ import numpy as np
 
 from .. import fileio
 from ..config import CycleConfig
+from ..garments.params import part_pairs  # noqa: F401  (re-exported: the part pairs the analogies use)
 
 CYCLE_FORMAT = "wordrobe_lite.latent_cycle"
 CYCLE_VERSION = 1
 CHECKPOINT = "checkpoint.pt"
 PAIRS = "pairs.npz"
 MODEL = "model.pt"
+TWINS = "twins"  # the part twins' dataset (CycleConfig.twins), inside the output folder
+#: `twin_contrast`: candidates lie on a garment's surface (fine queries with a UDF below CONTRAST_NEAR), and those
+#: farther than CONTRAST_GAP from its twin (network units; 1.3 voxels at 128^3) are the part the twin lacks.
+CONTRAST_NEAR, CONTRAST_GAP = 0.01, 0.02
+#: A pair differing in fewer points than this (a waistband's few millimetres of relief) gets no contrast set.
+CONTRAST_MIN = 256
 #: Uniform candidates per synthetic code for `projected_points` (``n``; it keeps up to n/2 near the surface): 8192
 #: leaves ~1000-4000 points on a garment-sized surface.
 CANDIDATES = 8192
@@ -76,22 +93,6 @@ def analogy_codes(train_codes: np.ndarray, n: int, rng: np.random.Generator) -> 
         raise ValueError(f"analogy codes need at least 3 training codes, got {len(c)}")
     idx = np.stack([rng.choice(len(c), 3, replace=False) for _ in range(int(n))])
     return c[idx[:, 0]] + c[idx[:, 1]] - c[idx[:, 2]]
-
-
-def part_pairs(categories) -> list:
-    """The pairs of categories that differ by one added part, read from their names: ``(without, with, part)``
-    whenever the ``_``-separated words of ``with`` are those of ``without`` plus one (``("jacket", "jacket_hood",
-    "hood")``, ``("tee", "tee_sleeveless", "sleeveless")``, ``("dress_sleeveless", "wb_dress_sleeveless", "wb")``
-    among the seen categories)."""
-    cats = sorted(set(str(c) for c in categories))
-    words = {c: set(c.split("_")) for c in cats}
-    out = []
-    for a in cats:
-        for b in cats:
-            extra = words[b] - words[a]
-            if words[a] < words[b] and len(extra) == 1:
-                out.append((a, b, next(iter(extra))))
-    return out
 
 
 def part_analogy_codes(train_codes: np.ndarray, categories, n: int, rng: np.random.Generator,
@@ -207,6 +208,48 @@ def _training_garments(data_dir, ids) -> dict:
             "categories": [str(have[i]["category"]) for i in ids]}
 
 
+def twin_contrast(data_dir, ids, twins, near: float = CONTRAST_NEAR, gap: float = CONTRAST_GAP) -> dict:
+    """Queries where a garment and its part twin differ: ``{garment index: (queries (M, 3), exact UDF (M,))}``.
+
+    Indices are those of the cycle stage's garments: ``ids`` (the model's training garments, in order) followed by
+    the ``twins`` dataset's entries.  For each pair, the points on one garment's surface (its stored surface samples
+    and its fine queries with a UDF below ``near``) that lie farther than ``gap`` from the other (network units)
+    are the part the other lacks; they are stored for the other with their exact UDF to it, so that a hoodless
+    jacket is shown, at the hood of its twin, how far it is from a hood.
+    """
+    from ..data.dataset import open_dataset
+    from ..data.udf import unsigned_distance
+    from ..geometry.mesh import to_network_mesh
+
+    src = open_dataset(data_dir)
+    index = {g: i for i, g in enumerate(ids)}
+    out = {}
+    for j, e in enumerate(twins.entries):
+        if e.get("twin_of") not in index:
+            continue
+        pair = ((index[e["twin_of"]], src, src.entry(e["twin_of"])), (len(ids) + j, twins, e))
+        for (i, ds_a, a), (_, ds_b, b) in (pair, pair[::-1]):  # b's part that a lacks, stored for a
+            arr = ds_b.arrays(b)
+            cand = np.concatenate([arr["points"], arr["fine_queries"][arr["fine_udf"] < near]]).astype(np.float64)
+            d = unsigned_distance(to_network_mesh(ds_a.mesh(a)), cand)[0]
+            keep = d > gap
+            if keep.sum() >= CONTRAST_MIN:
+                out[i] = (cand[keep].astype(np.float32), d[keep].astype(np.float32))
+    return out
+
+
+def _garment_queries(real: dict, contrast: dict, g: int, nq: int, nc: int, rng: np.random.Generator):
+    """``nq`` training queries and exact UDFs of garment ``g``: ``nc`` of them from its twin contrast set, if any."""
+    k = nc if g in contrast else 0
+    i = rng.integers(0, len(real["queries"][g]), nq - k)
+    q, u = real["queries"][g][i], real["udf"][g][i]
+    if k:
+        cq, cu = contrast[g]
+        j = rng.integers(0, len(cq), k)
+        q, u = np.concatenate([q, cq[j]]), np.concatenate([u, cu[j]])
+    return q, u
+
+
 def synthetic_queries(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` queries per decoded surface ``(B, P, 3)``: half near its points (Gaussian offsets of sigma 0.003 /
     0.01 / 0.05, the training ground truth's scales), half uniform in the cube: ``(B, n, 3)`` float32."""
@@ -320,6 +363,16 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     if config.sampling == "parts" and config.part_delta != "pair":
         key += f":{config.part_delta}"
     real = _training_garments(data_dir, ids)
+    contrast = {}  # garment index -> (queries, exact UDF) on its twin's part (twin_contrast)
+    n_train = len(real["points"])  # the model's own training garments (the latent statistics describe them)
+    if config.twins:  # their part twins join the training-garment term (not the synthetic codes)
+        from ..data.dataset import make_twins
+
+        tw = make_twins(data_dir, out / TWINS, ids=ids, progress=progress)
+        extra = _training_garments(tw.root, [e["id"] for e in tw.entries])
+        real = {"points": np.concatenate([real["points"], extra["points"]]),
+                **{k: real[k] + extra[k] for k in ("queries", "udf", "categories")}}
+        contrast = twin_contrast(data_dir, ids, tw) if float(config.contrast) > 0 else {}
     n_pts = int(space.config.n_points)
     pairs = None
     if pairs_path.is_file():
@@ -327,8 +380,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
             if str(f["key"]) == key:
                 pairs = {k: f[k] for k in ("z", "points", "t")}
     if pairs is None:
-        train_codes = _codes(space.model.encoder.eval(), real["points"], n_pts, seed).numpy()  # the base encoder's
-        pairs = synthesise(space, config, seed, progress, train_codes, real["categories"])
+        train_codes = _codes(space.model.encoder.eval(), real["points"][:n_train], n_pts, seed).numpy()  # the base's
+        pairs = synthesise(space, config, seed, progress, train_codes, real["categories"][:n_train])
         buf = io.BytesIO()
         np.savez(buf, key=np.array(key), **{k: pairs[k] for k in ("z", "points", "t")})
         fileio.atomic_write_bytes(pairs_path, buf.getvalue())
@@ -358,6 +411,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         step0, history = int(ckpt["step"]), list(ckpt["history"])
         rng.bit_generator.state = ckpt["rng"]
     steps, b = int(config.steps), int(config.batch_size)
+    nc = int(round(nq * float(config.contrast)))
     n_real = len(real["points"])
     if n_real < b:
         raise ValueError(f"the model has {n_real} training garments, fewer than CycleConfig.batch_size = {b}")
@@ -382,9 +436,8 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
             # training garments: their point sets and exact-UDF queries
             gi = rng.choice(n_real, b, replace=False)
             pr = np.stack([real["points"][g][rng.choice(real["points"].shape[1], n_pts, replace=False)] for g in gi])
-            qi = [rng.integers(0, len(real["queries"][g]), nq) for g in gi]
-            qr = torch.from_numpy(np.stack([real["queries"][g][i] for g, i in zip(gi, qi)]))
-            ur = torch.from_numpy(np.stack([real["udf"][g][i] for g, i in zip(gi, qi)]))
+            qr, ur = zip(*(_garment_queries(real, contrast, g, nq, nc, rng) for g in gi))
+            qr, ur = torch.from_numpy(np.stack(qr)), torch.from_numpy(np.stack(ur))
             # synthetic garments: decoded surfaces, the teacher's UDF under the code that decoded them
             si = rng.choice(len(zs), b, replace=False)
             psyn = ps[si, rng.integers(0, ps.shape[1], b)]
@@ -420,10 +473,11 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         asset["model"]["encoder." + k] = (v.to(dtype) if v.is_floating_point() else v).clone()
     if enc.head_in is not None:
         asset["config"] = dict(asset["config"], encoder_head=int(enc.head_in.out_features))
-    asset["latent_stats"] = _latent_stats(enc, real["points"], n_pts, seed)
+    asset["latent_stats"] = _latent_stats(enc, real["points"][:n_train], n_pts, seed)
     last = history[-1] if history else {}
     asset["info"] = dict(asset.get("info") or {}, encoder_cycle={
         "config": config.to_dict(), "seed": int(seed), "base_sha256": base_sha, "pairs": int(len(zs)),
+        "twins": int(n_real - n_train),
         "final_real": last.get("real"), "final_cycle": last.get("cycle")})
     buf = io.BytesIO()
     torch.save(asset, buf)
