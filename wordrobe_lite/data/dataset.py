@@ -12,8 +12,9 @@ Format v1 (one folder, everything reproducible from ``seed`` and ``config``)::
                                      version () int32 = 1
 
 Each garment entry holds ``id, category, group ("seen"|"unseen"), split ("train"|"test"), seed, params,
-captions, path, n_faces, source ("procedural"|"import")`` and, added here, ``index``, ``n_vertices``,
-``n_coarse_faces``, ``arm_angle_deg``, ``dataset_seed`` and ``config_digest`` (used to refuse mixing builds).
+captions, path, n_faces, source ("procedural"|"import"|"twin", the last with ``twin_of``: `make_twins`)`` and,
+added here, ``index``, ``n_vertices``, ``n_coarse_faces``, ``arm_angle_deg``, ``dataset_seed`` and
+``config_digest`` (used to refuse mixing builds).
 
 The split follows WordRobe's protocol (train on seen categories, test on unseen ones): every garment of an
 unseen category is "test"; the last ``round(test_fraction * n)`` garments of each seen category (at least one
