@@ -34,15 +34,10 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: Open in issue 10: with the encoder's code the fresh hooded tee still decodes without its hood (CD 61e-4 where its
-#: own fit gives 10e-4), so the dress's reconstruction is about as close to it as its own and the neighbour test
-#: fails there (session-16 shipped model: the cycle stage with a residual encoder head and part twins; its hood
-#: region now reads within a voxel of the surface, a faint hood MeshUDF does not extract; results/latent_diagnosis.md,
-#: sessions 14 and 16).  The cylinder margin holds on both groups (unseen mean P2S 0.012 against the cylinder's 0.061:
-#: 5.1x; the session-13 model had 2.7x: its dress and jumpsuit grew a hood).  The fitted path below meets the
-#: neighbour test too, and is what `wordrobe reconstruct` runs by default.  The xfail is strict, so it fails
-#: loudly once a model meets the goal and the marker is then removed.
-OPEN_ISSUE = "issue 10 open: the shipped model fails this on some fresh garments (results/latent_diagnosis.md)"
+#: With the encoder's code alone this was the last goal of issue 10 to fall: the session-16 shipped model decoded the
+#: fresh hooded tee without its hood (CD 61e-4 where its own fit gives 10e-4), so the dress's reconstruction was as
+#: close to it as its own.  The session-17 shipped model (second cycle round with part twins queried half where the
+#: twin differs, results/latent_diagnosis.md, sessions 16-17) keeps a hood, torn but there (CD 18e-4), and passes.
 
 
 @pytest.fixture(scope="module")
@@ -141,12 +136,10 @@ def _neighbour_ratios(fresh, groups):
     return out
 
 
-@pytest.mark.parametrize("groups", [("seen",), pytest.param(("seen", "unseen"), marks=pytest.mark.xfail(
-    strict=True, reason=OPEN_ISSUE))])
-def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh, groups):
+def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh):
     """Codes carry *this* garment: A's reconstruction is much closer to A than B's reconstruction is (a model that
     ignored its input would fail at any factor)."""
-    bad = [r for r in _neighbour_ratios(fresh, groups) if r[2] < NEIGHBOUR_FACTOR]
+    bad = [r for r in _neighbour_ratios(fresh, ("seen", "unseen")) if r[2] < NEIGHBOUR_FACTOR]
     assert not bad, bad
 
 
@@ -166,7 +159,7 @@ def _assert_one_piece(rec, cat):
 
 @pytest.mark.parametrize("group", ["unseen", "seen"])
 def test_fitted_reconstruction_beats_the_cylinder_and_the_mean_garment(fresh_fitted, group):
-    """With the code fitted (`--refine 100`), unseen categories too: the goal the encoder alone misses above."""
+    """With the code fitted (`--refine 100`, the CLI default): the same goals as the encoder's code above."""
     mean = _means(fresh_fitted, group)
     assert mean["p2s"] < P2S_CEILING[group], mean
     assert mean["cd"] * BASELINE_FACTOR < mean["cylinder_cd"], mean

@@ -323,8 +323,9 @@ class CycleConfig(_Presets):
                                 # kept if the model already has one), trained with the rest of the encoder
     twins: bool = False         # add each training garment's part twin (data.dataset.make_twins: the same design with a
                                 # hood, sleeves or a waistband added or removed) to the training-garment term
-    contrast: float = 0.25      # with twins: the share of a paired garment's queries drawn where its twin differs
-                                # (latent.cycle.twin_contrast: a hoodless jacket queried at its twin's hood)
+    contrast: float = 0.5       # with twins: the share of a paired garment's queries drawn where its twin differs
+                                # (latent.cycle.twin_contrast: a hoodless jacket queried at its twin's hood); 0.5 kept
+                                # the fresh hooded tee's hood where 0.25 did not (results/latent_diagnosis.md, s. 16-17)
 
     def __post_init__(self):
         _at_least(self, 1, "samples", "sets", "steps", "batch_size", "warmup", "queries")
