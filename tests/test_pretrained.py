@@ -125,13 +125,13 @@ def test_pretrained_beats_the_constant_cylinder(fresh, group):
     assert mean["p2s"] * BASELINE_FACTOR < mean["cylinder_p2s"], mean
 
 
-def _neighbour_ratios(fresh, groups):
+def _neighbour_ratios(fresh):
     from wordrobe_lite.geometry.metrics import chamfer_distance
 
     out = []
     for a, ra in fresh.items():
         for b, rb in fresh.items():
-            if a != b and ra["group"] in groups and rb["group"] in groups:
+            if a != b:
                 out.append((a, b, chamfer_distance(rb["rec"], ra["gt"], n=N_SAMPLES, seed=0) / ra["cd"]))
     return out
 
@@ -139,7 +139,7 @@ def _neighbour_ratios(fresh, groups):
 def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh):
     """Codes carry *this* garment: A's reconstruction is much closer to A than B's reconstruction is (a model that
     ignored its input would fail at any factor)."""
-    bad = [r for r in _neighbour_ratios(fresh, ("seen", "unseen")) if r[2] < NEIGHBOUR_FACTOR]
+    bad = [r for r in _neighbour_ratios(fresh) if r[2] < NEIGHBOUR_FACTOR]
     assert not bad, bad
 
 
@@ -168,7 +168,7 @@ def test_fitted_reconstruction_beats_the_cylinder_and_the_mean_garment(fresh_fit
 
 
 def test_fitted_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh_fitted):
-    bad = [r for r in _neighbour_ratios(fresh_fitted, ("seen", "unseen")) if r[2] < NEIGHBOUR_FACTOR]
+    bad = [r for r in _neighbour_ratios(fresh_fitted) if r[2] < NEIGHBOUR_FACTOR]
     assert not bad, bad
 
 

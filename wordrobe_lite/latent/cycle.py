@@ -49,7 +49,7 @@ import numpy as np
 
 from .. import fileio
 from ..config import CycleConfig
-from ..garments.params import part_pairs  # noqa: F401  (re-exported: the part pairs the analogies use)
+from ..garments.params import part_pairs
 
 CYCLE_FORMAT = "wordrobe_lite.latent_cycle"
 CYCLE_VERSION = 1
