@@ -1,7 +1,7 @@
 """Benchmark of the latent space on this CPU: training step time per preset and decoding throughput.
 
     python bench/train.py [--threads 2] [--presets tiny default] [--steps 4] [--queries 65536] [--decoder cbn]
-    python bench/train.py --presets default --reference 89612bc     # this step vs an older implementation
+    python bench/train.py --presets default --reference REF     # this step vs models.py at git commit or tag REF
 
 Prints, all measured in this one run:
 * the CPU's matmul GFLOP/s in fp32 and bf16 (square matmuls, the reference "peak");
@@ -143,7 +143,7 @@ def reference_models(commit: str):
                               capture_output=True, text=True).stdout
     except (OSError, subprocess.CalledProcessError) as exc:
         raise SystemExit(f"--reference {commit}: cannot read its models.py with git ({exc}); give a commit of "
-                         "this clone, e.g. 89612bc") from None
+                         "this clone, e.g. HEAD~20 or a release tag") from None
     path = Path(tempfile.mkdtemp()) / f"models_{commit}.py"
     path.write_text(text)
     spec = importlib.util.spec_from_file_location(f"_wordrobe_models_{commit}", path)

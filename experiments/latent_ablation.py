@@ -1,4 +1,4 @@
-"""Latent-space ablation: WordRobe's Tables 1 and 4 (Srivastava et al., CVPR 2024) on this package's data.
+"""Latent-space ablation: WordRobe's Tables 1 and 4 (Srivastava et al., ECCV 2024) on this package's data.
 
 Trains each variant with the same data, seed and budget (`LatentConfig.ablation`), evaluates reconstruction
 (CD, P2S) and interpolation smoothness (Delta-area, Delta-volume) on the unseen-category garments and the

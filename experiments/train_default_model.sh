@@ -25,7 +25,7 @@ wordrobe train cycle --model "$RUN" --data "$DATA" --out "$RUN/cycle" --preset d
 # of ONE linear map per code dimension): the same kind of analogy garments, now of the round-one codes, and the
 # training garments' part twins (--twins: each jacket with a hood, each hooded jacket without, each tee without
 # sleeves, ...; --contrast 0.5: half of a paired garment's queries where its twin differs) (~1 min of twins, ~13 min of
-# decoding + ~20 min of fine-tuning on 2 cores; sessions 14 and 16 of results/latent_diagnosis.md); its model.pt ships
+# decoding + ~20 min of fine-tuning on 2 cores; why: results/latent_diagnosis.md); its model.pt ships
 if [ -f "$RUN/cycle_head/checkpoint.pt" ]; then HRESUME=--resume; else HRESUME=; fi
 wordrobe train cycle --model "$RUN/cycle/model.pt" --data "$DATA" --out "$RUN/cycle_head" --preset default --head 256 \
   --twins --contrast 0.5 --seed 0 --threads "$THREADS" $HRESUME

@@ -3,7 +3,7 @@
 # EmbedderConfig preset (19 categories x 24 procedural garments, 6 textured photos + 3 sketches each, ~4100 renders
 # with 3 captions each; 1500 LiT steps of 128 garments, image tower against the locked all-MiniLM-L6-v2), export
 # to fp16, and the committed evaluation on 76 held-out garments: results/embedder_default.{md,json}.
-# The shipped file was made with RUN=/work/runs/embedder_default THREADS=1 (5.5 min of rendering, 37 min of steps
+# The shipped file was made with RUN=runs/embedder_default THREADS=1 (5.5 min of rendering, 37 min of steps
 # on one niced thread beside two other jobs); the same seed gives the same data, and the same weights at the same
 # thread count.
 # Re-running resumes every step (the rendered data is cached in $RUN/data).
