@@ -7,10 +7,10 @@ end to end through `wordrobe_lite.generate` (`wordrobe_lite.generation.generate`
 time and share of the total (embed, map, decode + MeshUDF, simplify, UV atlas, texel map, composite render,
 generate texture, projection, inpaint, metrics, export), and beside it a second identical run timed in the
 process's CPU seconds (on a machine shared with other jobs the wall time grows, the CPU time much less).  Then
-the texture step alone on the same decoded mesh (MeshUDF output, ~15k faces for the default prompt): before
-(what `wordrobe texture` does with a mesh without UVs: projection charts on shelves, 1024^2, on the raw mesh;
-and the same with xatlas charts) and after (the generate path: cleaned + decimated mesh, projection charts
-packed by xatlas, 512^2), best of ``--repeats`` runs each, with the ratios and the texel density each gives.
+the texture step alone on the same decoded mesh (MeshUDF output, ~15k faces for the default prompt): the
+`wordrobe texture` path (a mesh without UVs: projection charts on shelves, 1024^2, on the raw mesh; and the same
+with xatlas charts) against the generate path (cleaned + decimated mesh, projection charts packed by xatlas,
+512^2), best of ``--repeats`` runs each, with the ratios and the texel density each gives.
 Targets: one prompt < 10 s end to end on 2 cores, the texture step < 3 s.
 """
 from __future__ import annotations
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     print(f"target < 10 s end to end (models loaded): {'MET' if total < 10 else 'NOT MET'} ({total:.2f} s wall; "
           f"{total + load_wall:.2f} s with the model load)")
 
-    # the texture step alone on the decoded (MeshUDF) mesh, before / after
+    # the texture step alone on the decoded (MeshUDF) mesh: the `wordrobe texture` paths vs the generate path
     mesh, prompt = res.decoded, res.report["texture_prompt"]
 
     def density(r, area):
@@ -108,11 +108,11 @@ def main(argv=None) -> int:
 
     area = float(mesh.area)
     runs = {
-        "before: projection charts, shelves, 1024^2, raw mesh": lambda: texture_mesh(
+        "texture: projection charts, shelves, 1024^2, raw mesh": lambda: texture_mesh(
             mesh, prompt, resolution=1024, seed=0, progress=False),
-        "before: xatlas charts, 1024^2, raw mesh": lambda: texture_mesh(
+        "texture: xatlas charts, 1024^2, raw mesh": lambda: texture_mesh(
             mesh, prompt, resolution=1024, seed=0, progress=False, unwrap="xatlas"),
-        "after: simplify + projection charts, xatlas packing, 512^2": lambda: texture_mesh(
+        "generate: simplify + projection charts, xatlas packing, 512^2": lambda: texture_mesh(
             G.prepare_geometry(mesh)[0], prompt, resolution=G.TEXTURE_RESOLUTION, seed=0, progress=False,
             pack=G.PACK),
     }

@@ -5,8 +5,8 @@ This script measures, on the test garments of a dataset:
 
 * the spread of one garment's codes over ``--draws`` seeded samples (mean distance to their mean) against the
   distance between different garments' mean codes;
-* reconstruction CD / P2S (MeshUDF at ``--resolution``, network units) from the code of ONE sample (what
-  `LatentSpace.encode` did before) and from the mean code of ``K`` samples, for each ``--average K``.
+* reconstruction CD / P2S (MeshUDF at ``--resolution``, network units) from the code of ONE sample
+  (`LatentSpace.encode(samples=1)`, the paper's protocol) and from the mean code of ``K`` samples, for each ``--average K``.
 
     python experiments/encoder_noise.py --data data/default32 [--model pretrained|RUN] [--per-category 4]
         [--average 1 4 16] [--json results/encoder_noise.json]
