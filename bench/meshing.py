@@ -67,13 +67,14 @@ def mesh_distance_voxels(a, b, h: float) -> float:
 
 
 def run(name, udf, grad, resolution, udf_clip=None):
-    from wordrobe_lite.meshing import extract_mesh
+    from wordrobe_lite.meshing import MeshingConfig, extract_mesh
 
     rows = {}
     for mode in ("coarse_to_fine", "dense"):
         t = time.perf_counter()
-        mesh, info = extract_mesh(udf, resolution=resolution, grad_fn=grad, coarse_to_fine=(mode != "dense"),
-                                  keep_grids=False, progress=False, return_info=True, udf_clip=udf_clip)
+        config = MeshingConfig(coarse_to_fine=(mode != "dense"), keep_grids=False)
+        mesh, info = extract_mesh(udf, resolution=resolution, grad_fn=grad, config=config, progress=False,
+                                  return_info=True, udf_clip=udf_clip)
         rows[mode] = (mesh, info, time.perf_counter() - t)
     (mc, ic, tc), (md, idn, td) = rows["coarse_to_fine"], rows["dense"]
     dist = mesh_distance_voxels(mc, md, ic.voxel_size)

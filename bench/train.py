@@ -29,7 +29,7 @@ import dataclasses
 import time
 from pathlib import Path
 
-#: Points per udf_fn call in `wordrobe_lite.meshing.extract_mesh` (its ``batch_size`` default).
+#: Points per udf_fn call in `wordrobe_lite.meshing.extract_mesh` (the ``MeshingConfig.batch_size`` default).
 MESHING_BATCH = 65536
 
 

@@ -1,5 +1,6 @@
 """Why `extract_mesh` projects its vertices (step 6): fresh garments decoded by a latent model, meshed with MeshUDF
-as published (``project=False``) and with the projection, plus the code fitted to the garment (`LatentSpace.fit`).
+as published (``MeshingConfig.published()``: no projection) and with the projection, plus the code fitted to the
+garment (`LatentSpace.fit`).
 Writes a figure (default ``docs/meshing_projection.png``) and prints CD / P2S (network units) of each.
 
     python experiments/meshing_projection.py [--model pretrained|RUN] [--resolution 128] [--fit-steps 100]
@@ -29,7 +30,7 @@ def main(argv=None) -> None:
     from wordrobe_lite.geometry.mesh import from_network_mesh, to_network_mesh
     from wordrobe_lite.geometry.metrics import chamfer_distance, point_to_surface
     from wordrobe_lite.latent import LatentSpace
-    from wordrobe_lite.meshing import extract_mesh
+    from wordrobe_lite.meshing import MeshingConfig, extract_mesh
     from wordrobe_lite.viz.render import gallery
 
     space = LatentSpace.pretrained() if args.model == "pretrained" else LatentSpace.load(args.model)
@@ -39,7 +40,7 @@ def main(argv=None) -> None:
         gt_n = to_network_mesh(gt)
         z = space.encode(gt)
         plain = from_network_mesh(extract_mesh(space.udf_function(z), resolution=args.resolution,
-                                               udf_clip=space.model.udf_clip, project=False))
+                                               udf_clip=space.model.udf_clip, config=MeshingConfig.published()))
         shown = [(f"{cat} (new seed)", gt), ("MeshUDF as published", plain), ("+ projection", space.decode(z, args.resolution))]
         if args.fit_steps:
             shown.append((f"+ fitted code ({args.fit_steps} steps)",

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from wordrobe_lite.meshing import extract_mesh
+from wordrobe_lite.meshing import MeshingConfig, extract_mesh
 from wordrobe_lite.geometry.mesh import sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops as _boundary_loops, face_components
 
@@ -222,7 +222,8 @@ def test_coarse_to_fine_matches_dense_and_evaluates_a_fraction():
     shape = Hemisphere()
     f, g = _shifted(shape)
     fine, info = extract_mesh(f, resolution=128, grad_fn=g, return_info=True)
-    dense, dinfo = extract_mesh(f, resolution=128, grad_fn=g, coarse_to_fine=False, return_info=True)
+    dense, dinfo = extract_mesh(f, resolution=128, grad_fn=g, config=MeshingConfig(coarse_to_fine=False),
+                                return_info=True)
     assert info.levels == [32, 64, 128] and dinfo.levels == [128]
     assert dinfo.evaluations == dinfo.dense_evaluations == 129**3
     assert info.evaluations == sum(info.evaluations_per_level)
@@ -236,8 +237,9 @@ def test_coarse_to_fine_matches_dense_and_evaluates_a_fraction():
 @pytest.mark.parametrize("shape", [Hemisphere(), Cylinder()], ids=["hemisphere", "cylinder"])
 def test_bfs_has_no_more_cracks_than_per_cube(shape):
     f, g = _shifted(shape)
-    bfs = extract_mesh(f, resolution=RES, grad_fn=g, variant="bfs")
-    per_cube, info = extract_mesh(f, resolution=RES, grad_fn=g, variant="per_cube", return_info=True)
+    bfs = extract_mesh(f, resolution=RES, grad_fn=g, config=MeshingConfig(variant="bfs"))
+    per_cube, info = extract_mesh(f, resolution=RES, grad_fn=g, config=MeshingConfig(variant="per_cube"),
+                                  return_info=True)
     assert info.variant == "per_cube" and len(per_cube.faces) > 0
     n_bfs, n_pc = len(_boundary_loops(bfs)), len(_boundary_loops(per_cube))
     assert n_bfs == shape.loops
@@ -276,7 +278,7 @@ def test_torch_only_callable_and_tensor_output():
         rho = x[:, :2].norm(dim=1)
         return torch.sqrt(torch.clamp(rho - 0.6, min=0) ** 2 + (x[:, 2] - OFF[2]) ** 2)[:, None]
 
-    mesh = extract_mesh(udf, resolution=48, autograd=True)
+    mesh = extract_mesh(udf, resolution=48, config=MeshingConfig(autograd=True))
     assert len(_boundary_loops(mesh)) == 1
     lo, hi = disc.area_range(2.0 / 48)
     assert lo <= mesh.area <= hi
@@ -322,7 +324,7 @@ def test_anisotropic_bounds_and_smoothing_flag():
     assert h == pytest.approx(0.8 / 64)
     lo, hi = shape.area_range(h)
     assert lo <= mesh.area <= hi
-    raw = extract_mesh(f, bounds=bounds, resolution=64, grad_fn=g, smooth_boundary=False)
+    raw = extract_mesh(f, bounds=bounds, resolution=64, grad_fn=g, config=MeshingConfig(smooth_boundary=False))
     assert not np.allclose(np.sort(raw.vertices, 0), np.sort(mesh.vertices, 0))
 
 
@@ -339,7 +341,8 @@ def test_empty_surface_warns_and_returns_empty_mesh():
         (dict(bounds=(0, 1)), "bounds"),
         (dict(resolution=4), "resolution"),
         (dict(resolution=32.5), "resolution"),
-        (dict(variant="dense"), "variant"),
+        (dict(config=dict(variant="dense")), "variant"),
+        (dict(config=dict(filter_voxels=0)), "filter_voxels"),
         (dict(udf_fn=lambda p: np.zeros((len(p), 2))), r"shape \(N,\)"),
         (dict(udf_fn=lambda p: np.full(len(p), np.nan)), "NaN"),
         (dict(udf_fn="sphere"), "callable"),
@@ -352,6 +355,8 @@ def test_bad_input_raises_clear_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            if "config" in args:  # a MeshingConfig checks its fields when it is made
+                args["config"] = MeshingConfig(**args["config"])
             extract_mesh(**args)
 
 
@@ -447,7 +452,7 @@ def test_vertex_projection_removes_the_floor_bias(floor_voxels):
         v = mesh.vertices[np.abs(mesh.vertices[:, 1]) < 0.45]
         return np.abs(np.hypot(v[:, 0], v[:, 2]) - radius).mean() / h
 
-    plain, info = extract_mesh(udf, resolution=res, project=False, return_info=True)
+    plain, info = extract_mesh(udf, resolution=res, config=MeshingConfig.published(), return_info=True)
     projected, info_p = extract_mesh(udf, resolution=res, return_info=True)
     assert len(projected.faces) == len(plain.faces)  # topology unchanged
     assert info_p.n_projected > 0.9 * len(projected.vertices) and info.n_projected == 0
