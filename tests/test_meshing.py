@@ -8,7 +8,9 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from wordrobe_lite.meshing import MeshingConfig, extract_mesh
+from wordrobe_lite.meshing import (MeshingConfig, UDFFunction, candidate_cubes, candidate_graph, evaluate_grid,
+                                   extract_mesh, grid_layout, march_shared_signs, marching_cubes_step,
+                                   pseudo_signs_bfs)
 from wordrobe_lite.geometry.mesh import sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops as _boundary_loops, face_components
 
@@ -216,6 +218,31 @@ def test_two_sheets_two_and_a_half_voxels_apart():
 
 def _max_vertex_distance(a, b):
     return max(cKDTree(b.vertices).query(a.vertices)[0].max(), cKDTree(a.vertices).query(b.vertices)[0].max())
+
+
+def test_steps_one_at_a_time_match_extract_mesh():
+    f, g = _shifted(Hemisphere())
+    mesh, info = extract_mesh(f, resolution=64, grad_fn=g, return_info=True)
+    layout = grid_layout(((-1, -1, -1), (1, 1, 1)), 64)
+    h = layout.voxel_size
+    fn = UDFFunction(f, g, batch_size=65536, autograd=None)
+    vals, per_level = evaluate_grid(fn, layout)                      # step 1
+    assert np.array_equal(vals, info.udf) and per_level == info.evaluations_per_level
+    cand = candidate_cubes(vals, h)                                  # step 2
+    assert np.array_equal(cand, info.candidate_cubes)
+    signs, n_postponed = pseudo_signs_bfs(candidate_graph(fn, vals, cand, layout.origin, h), h)  # step 3
+    assert np.array_equal(signs, info.pseudo_signs) and n_postponed == info.n_postponed
+    verts, faces = march_shared_signs(vals, signs, cand, layout.origin, h)  # step 4
+    mc = marching_cubes_step(info)
+    assert np.array_equal(verts, mc.vertices) and np.array_equal(faces, mc.faces)
+    assert len(faces) == info.n_faces_marching_cubes > len(mesh.faces) > 0
+
+
+def test_meshing_config_presets_and_checks():
+    assert MeshingConfig().project and not MeshingConfig.published().project
+    assert MeshingConfig.published(variant="per_cube").variant == "per_cube"
+    with pytest.raises(ValueError, match="variant"):
+        MeshingConfig(variant="dense")
 
 
 def test_coarse_to_fine_matches_dense_and_evaluates_a_fraction():

@@ -110,7 +110,8 @@ def marching_cubes_step(info) -> trimesh.Trimesh:
     grids): marching cubes of the pseudo-signed UDF restricted to the candidate cubes, before the face filter and
     the clean-up (network units)."""
     if info.udf is None or info.pseudo_signs is None or info.candidate_cubes is None:
-        raise ValueError("info has no grids: call extract_mesh(..., return_info=True) with MeshingConfig(keep_grids=True)")
+        raise ValueError("info has no grids: call extract_mesh(..., return_info=True) with "
+                         "MeshingConfig(keep_grids=True)")
     verts, faces = march_shared_signs(info.udf, info.pseudo_signs, info.candidate_cubes,
                                       np.asarray(info.origin, dtype=np.float64), info.voxel_size)
     return trimesh.Trimesh(verts, faces, process=False)
