@@ -42,6 +42,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .latent.edit import covariance_eigen
+
 #: Meshing resolution of the studio (cells along the cube side): about 2 cm voxels, a few seconds per decode.
 RESOLUTION = 96
 #: The same in fast mode (``WORDROBE_FAST=1``: CI and the browser test).
@@ -83,7 +85,7 @@ def principal_directions(space, n: int = N_DIRECTIONS) -> tuple[np.ndarray, np.n
     n = int(n)
     if not 1 <= n <= cov.shape[0]:
         raise ValueError(f"n must be in 1..{cov.shape[0]} (the latent size), got {n}")
-    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    w, v = covariance_eigen(cov)
     order = np.argsort(-w, kind="stable")[:n]
     w, dirs = np.clip(w[order], 0.0, None), v[:, order].T.copy()
     dirs *= np.sign(dirs[np.arange(n), np.argmax(np.abs(dirs), axis=1)])[:, None]

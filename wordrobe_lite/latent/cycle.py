@@ -47,13 +47,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
+from .. import fileio, runs
 from ..config import CycleConfig
 from ..garments.params import part_pairs
+from ..runs import CHECKPOINT
+from .edit import covariance_eigen
 
 CYCLE_FORMAT = "wordrobe_lite.latent_cycle"
 CYCLE_VERSION = 1
-CHECKPOINT = "checkpoint.pt"
+COMMAND = "wordrobe train cycle"
 PAIRS = "pairs.npz"
 MODEL = "model.pt"
 TWINS = "twins"  # the part twins' dataset (CycleConfig.twins), inside the output folder
@@ -76,8 +78,7 @@ def _sha(path: Path) -> str:
 def sample_codes(space, n: int, rng: np.random.Generator, t_min: float, t_max: float) -> tuple:
     """``n`` codes from the training codes' Gaussian, each at its own temperature ``T ~ U(t_min, t_max)``:
     ``(codes (n, L), temperatures (n,))``."""
-    cov = 0.5 * (space.latent_cov + space.latent_cov.T)
-    w, v = np.linalg.eigh(cov)
+    w, v = covariance_eigen(space.latent_cov)
     half = v * np.sqrt(np.clip(w, 0.0, None))
     t = rng.uniform(float(t_min), float(t_max), size=int(n))
     eps = rng.standard_normal((int(n), len(w)))
@@ -325,7 +326,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     """
     import torch
 
-    from .checkpoint import ASSET_FORMAT, export_asset, read_model
+    from .checkpoint import ASSET_FORMAT, ASSET_VERSION, export_asset, read_model
     from .space import LatentSpace
 
     config = config or CycleConfig.default()
@@ -333,7 +334,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     model_path = Path(model)
     if not model_path.exists():
         raise FileNotFoundError(f"model {model} not found: pass a run folder of `wordrobe train latent` or a model file")
-    if model_path.is_dir() or model_path.name == "checkpoint.pt":  # a training run: start from its model file
+    if model_path.is_dir() or model_path.name == CHECKPOINT:  # a training run: start from its model file
         out.mkdir(parents=True, exist_ok=True)
         model_path = export_asset(model_path if model_path.is_dir() else model_path.parent, out / "base_model.pt")
     base_sha = _sha(model_path)
@@ -342,17 +343,13 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     ids = list(base.get("train_ids") or base.get("data", {}).get("ids") or [])
     if not ids:
         raise ValueError(f"{model} does not list its training garments; export it with this wordrobe_lite version")
-    want = {"format": CYCLE_FORMAT, "version": CYCLE_VERSION, "base_sha256": base_sha, "config": config.to_dict(),
-            "seed": int(seed)}
-    ckpt = None
-    if (out / CHECKPOINT).is_file():
-        ckpt = torch.load(out / CHECKPOINT, map_location="cpu", weights_only=False)
-        saved = dict(ckpt, config=CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict())
-        diff = [k for k in want if saved.get(k) != want[k]]  # (a checkpoint older than a config field resumes)
-        if diff:
-            raise ValueError(f"{out} holds a cycle run of another {', '.join(diff)}; choose another --out folder")
-        if not resume:
-            raise ValueError(f"{out} already holds a cycle run; pass resume=True (--resume) or another folder")
+    # a checkpoint older than a config field resumes with that field's default
+    ckpt = runs.open_run(out, CYCLE_FORMAT, CYCLE_VERSION, "cycle", COMMAND, resume, missing_ok=True,
+                         weights_only=False)
+    if ckpt is not None:
+        saved = CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict()
+        runs.check_resume(out, dict(ckpt, config=saved), config.to_dict(), seed,
+                          base_model=(ckpt.get("base_sha256"), base_sha))
     out.mkdir(parents=True, exist_ok=True)
 
     # -- synthetic pairs (cached) ------------------------------------------------------------------------
@@ -422,15 +419,14 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         bar = tqdm(total=steps, initial=step0, desc="encoder cycle", unit="step")
 
     def save(step: int) -> None:
-        buf = io.BytesIO()
-        torch.save(dict(want, encoder=enc.state_dict(), optimizer=opt.state_dict(), step=step, history=history,
-                        rng=rng.bit_generator.state), buf)
-        fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
+        runs.save_checkpoint(out, {"format": CYCLE_FORMAT, "version": CYCLE_VERSION, "base_sha256": base_sha,
+                                   "config": config.to_dict(), "seed": int(seed), "encoder": enc.state_dict(),
+                                   "optimizer": opt.state_dict(), "step": step, "history": history,
+                                   "rng": rng.bit_generator.state})
 
     try:
         for step in range(step0, steps):
-            lr = float(config.lr) * min(1.0, (step + 1) / max(int(config.warmup), 1)) * 0.5 * (
-                1 + np.cos(np.pi * step / steps))
+            lr = runs.learning_rate(step, config.lr, steps, int(config.warmup), overlap=True)
             for g in opt.param_groups:
                 g["lr"] = lr
             # training garments: their point sets and exact-UDF queries
@@ -465,9 +461,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         save(steps)
 
     # -- export --------------------------------------------------------------------------------------------
-    asset = torch.load(model_path, map_location="cpu", weights_only=True)
-    if not (isinstance(asset, dict) and asset.get("format") == ASSET_FORMAT):
-        raise ValueError(f"{model_path} is not a wordrobe_lite model file")
+    asset = runs.read_model(model_path, ASSET_FORMAT, ASSET_VERSION, "latent", COMMAND, as_stored=True)
     dtype = next(v.dtype for k, v in asset["model"].items() if k.startswith("encoder.") and v.is_floating_point())
     for k, v in enc.state_dict().items():
         asset["model"]["encoder." + k] = (v.to(dtype) if v.is_floating_point() else v).clone()
@@ -479,6 +473,4 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         "config": config.to_dict(), "seed": int(seed), "base_sha256": base_sha, "pairs": int(len(zs)),
         "twins": int(n_real - n_train),
         "final_real": last.get("real"), "final_cycle": last.get("cycle")})
-    buf = io.BytesIO()
-    torch.save(asset, buf)
-    return fileio.atomic_write_bytes(out / MODEL, buf.getvalue())
+    return fileio.atomic_write_bytes(out / MODEL, runs.torch_bytes(asset))

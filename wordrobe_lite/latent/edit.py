@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["interpolate", "interpolation_path", "traverse", "top_k_dimensions", "edit_top_k",
-           "LatentStatistics", "latent_statistics", "latent_std", "effective_rank", "latent_covariance", "off_diagonal_energy", "per_dimension_variance"]
+           "LatentStatistics", "latent_statistics", "latent_std", "effective_rank", "covariance_eigen", "latent_covariance", "off_diagonal_energy", "per_dimension_variance"]
 
 INTERPOLATION_MODES = ("linear", "slerp")
 
@@ -250,6 +250,13 @@ def latent_std(cov) -> np.ndarray:
     if c.ndim != 2 or c.shape[0] != c.shape[1]:
         raise ValueError(f"cov must be a square matrix, got shape {c.shape}")
     return np.sqrt(np.clip(np.diag(c), 0.0, None))
+
+
+def covariance_eigen(cov) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues ``(L,)`` (ascending) and eigenvectors ``(L, L)`` (columns) of a latent covariance, symmetrised
+    first (float64): the principal axes of the training codes that sampling, the fit prior and the studio use."""
+    c = np.asarray(cov, dtype=np.float64)
+    return np.linalg.eigh(0.5 * (c + c.T))
 
 
 def effective_rank(cov) -> float:

@@ -16,6 +16,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..runs import learning_rate
+from .edit import covariance_eigen
+
 #: Optimisation steps, peak learning rate (Adam, cosine decay to 1/10) and queries per step.  100 steps of
 #: 4096 queries take ~6-10 s per garment on one thread of a 2-core Xeon for the shipped grid model; they halve the
 #: held-out seen-category CD and the real garments' (results/latent_diagnosis.md, "amortisation gap").  The peak
@@ -74,8 +77,7 @@ class FittedMesh(NamedTuple):
 def prior_precision(cov, floor: float = 0.01) -> np.ndarray:
     """Inverse of the training codes' covariance with its eigenvalues raised to at least ``floor`` x their mean: a
     covariance from few codes (a small run) is singular, and its pseudo-inverse is unbounded off their span."""
-    cov = np.asarray(cov, dtype=np.float64)
-    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    w, v = covariance_eigen(cov)
     w = np.maximum(w, floor * max(float(np.mean(np.abs(w))), 1e-12))
     return (v / w) @ v.T
 
@@ -162,7 +164,7 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
                 u = torch.cat([u[:n_base], torch.as_tensor(np.minimum(d_neg, UDF_CLIP), dtype=torch.float32,
                                                            device=dev)])
             for g in opt.param_groups:  # cosine from lr to lr / 10
-                g["lr"] = float(lr) * (0.1 + 0.45 * (1 + np.cos(np.pi * step / max(int(steps) - 1, 1))))
+                g["lr"] = learning_rate(step, lr, max(int(steps) - 1, 1), lr_final=0.1, overlap=True)
             idx = torch.randint(0, len(q), (min(int(batch), len(q)),), generator=gen).to(dev)
             logits = model.logits(z, q[idx][None], lvl)
             d = z - mean

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .checkpoint import DEFAULT_ASSET
+from .edit import covariance_eigen
 
 #: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
 #: 2-3x faster than 65k-query calls on a 2-core Xeon (``python bench/train.py`` prints the ratio).
@@ -192,8 +193,7 @@ class LatentSpace:
         if int(n) < 1:
             raise ValueError(f"n must be >= 1, got {n}")
         rng = np.random.default_rng(int(seed))
-        cov = 0.5 * (self.latent_cov + self.latent_cov.T)
-        w, v = np.linalg.eigh(cov)
+        w, v = covariance_eigen(self.latent_cov)
         half = v * np.sqrt(np.clip(w, 0.0, None))
         eps = rng.standard_normal((int(n), len(self.latent_mean)))
         return self.latent_mean + float(temperature) * eps @ half.T

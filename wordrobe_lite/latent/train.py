@@ -12,7 +12,8 @@ AdamW, garments of group ``config.group`` / split ``config.split`` (default: see
 for each garment of the batch, ``n_points`` encoder points and ``queries_per_garment`` UDF queries from its
 stored samples with a generator seeded by ``(seed, stage, epoch, garment)``: the data a step sees depends on
 nothing else (not on the process count, not on an interruption).  The learning rate follows a per-step
-cosine schedule within each stage (`learning_rate`).  Every ``bn_calibration_every`` epochs and at the end of
+cosine schedule within each stage (`wordrobe_lite.runs.learning_rate`: warm-up over the first ``lr_warmup`` share of
+the stage's steps, then cosine from lr to lr * lr_final at its last step).  Every ``bn_calibration_every`` epochs and at the end of
 each stage, BatchNorm statistics of the trained modules are re-estimated on the whole train set ("precise BN",
 `calibrate_batchnorm`), so eval mode (running statistics, used to decode one garment at a time) matches the
 trained weights.
@@ -28,12 +29,8 @@ rank 0 only.  BatchNorm and the latent covariance use each process's local batch
 """
 from __future__ import annotations
 
-import dataclasses
-import io
-import json
 import math
 import os
-import random
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -41,10 +38,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import config as _config
+from .. import runs
 from ..config import LatentConfig
-from .checkpoint import (CHECKPOINT, CKPT_FORMAT, CKPT_VERSION, CURVE, _config_mismatch, _rng_state, _save_checkpoint,
-                         _seed_everything, _set_rng_state, _write_metrics, config_to_dict, plot_loss_curve,
-                         read_checkpoint)
+from .checkpoint import (CKPT_FORMAT, CKPT_VERSION, COMMAND, RESUMABLE_FIELDS, config_to_dict, legacy_config,
+                         plot_loss_curve)
 
 
 STAGES = _config.STAGES
@@ -52,21 +49,6 @@ PLOT_EVERY_S = 60.0
 #: The per-step losses `training_step` returns, in order ("consist" is recorded only when L_consist is on).
 LOSS_NAMES = ("loss", "dist", "grad", "latent", "consist")
 LR_SCHEDULES = _config.LR_SCHEDULES
-
-
-def learning_rate(config: LatentConfig, step: int, total: int) -> float:
-    """Learning rate of step ``step`` of ``total`` in a stage: an optional linear warm-up (``lr_warmup``), then
-    constant, or cosine from lr to lr * lr_final.
-
-    A pure function of the step (no scheduler state), so a resumed run follows the same schedule.
-    """
-    warm = int(round(float(config.lr_warmup) * total))
-    if step < warm:  # linear warm-up over the first lr_warmup share of the steps (Goyal et al. 2017)
-        return float(config.lr) * (step + 1) / warm
-    if config.lr_schedule == "constant" or total - warm <= 1:
-        return float(config.lr)
-    t = min(max((step - warm) / (total - warm - 1), 0.0), 1.0)
-    return float(config.lr) * (config.lr_final + (1.0 - config.lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
 def stage_level(config: LatentConfig, stage: str) -> str:
@@ -441,24 +423,14 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
 
     try:
         # -- existing run? -------------------------------------------------------------------------------
-        ckpt = None
-        if (out / CHECKPOINT).is_file():
-            ckpt = read_checkpoint(out, map_location="cpu")
-            continuing_fine = (stage == "fine" and ckpt["completed"] == ["coarse"] and ckpt["stage"] == "coarse")
-            if not resume and not continuing_fine:
-                raise ValueError(f"{out} already holds a training run (stage {ckpt['stage']}, epoch {ckpt['epoch']}); "
-                                 "pass --resume (resume=True) to continue it, or choose another --out folder")
-            diff = _config_mismatch(ckpt["config"], config)
-            if diff:
-                raise ValueError(f"the config differs from the run in {out}: " + "; ".join(diff) +
-                                 ". Use the same --preset and options as that run, or another --out folder")
-            if ckpt["seed"] != seed:
-                raise ValueError(f"{out} was trained with seed {ckpt['seed']}, not {seed}; pass --seed {ckpt['seed']}")
+        # stage "fine" continues a run whose coarse stage is complete without --resume
+        ckpt = runs.open_run(out, CKPT_FORMAT, CKPT_VERSION, "latent", COMMAND, resume, continues=lambda c: (
+            stage == "fine" and c["completed"] == ["coarse"] and c["stage"] == "coarse"))
+        if ckpt is not None:
+            runs.check_resume(out, ckpt, config_to_dict(config), seed, RESUMABLE_FIELDS, legacy_config())
             if ckpt["world_size"] != world:
                 raise ValueError(f"{out} was trained with {ckpt['world_size']} process(es), now {world}; resume "
                                  "with the same number of processes (torchrun --nproc_per_node)")
-        elif resume:
-            raise FileNotFoundError(f"nothing to resume: {out / CHECKPOINT} does not exist; drop --resume")
         elif stage == "fine":
             raise ValueError(f"stage 'fine' needs a run whose coarse stage is complete in {out}; "
                              "train --stage coarse (or both) first")
@@ -469,7 +441,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                              f"({len(trainset.ids)} vs {len(ckpt['data']['ids'])}); use the same --data")
 
         # -- model, state ----------------------------------------------------------------------------------
-        _seed_everything(seed)
+        runs.seed_everything(seed)
         model = GarmentUDF.from_config(config).to(device)
         history: list[dict] = []
         completed: list[str] = []
@@ -482,7 +454,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
             latent_stats = ckpt.get("latent_stats")
             queue = [ckpt["latent_queue"]] if ckpt.get("latent_queue") is not None else []
             cur_stage, cur_epoch, opt_state = ckpt["stage"], int(ckpt["epoch"]), ckpt.get("optimizer")
-            _set_rng_state(ckpt["rng"])
+            runs.set_rng_state(ckpt["rng"])
         if "fine" in plan and "coarse" not in plan and "coarse" not in completed:
             raise ValueError(f"the coarse stage of {out} is not complete; resume it with --stage coarse or both")
 
@@ -512,6 +484,8 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
             sampler = DistributedSampler(range(len(trainset)), num_replicas=world, rank=rank, shuffle=True,
                                          seed=seed + 1000 * STAGES.index(st), drop_last=False)
             steps_per_epoch = math.ceil(len(sampler) / config.batch_size)
+            total = n_epochs * steps_per_epoch
+            warm = int(round(float(config.lr_warmup) * total))
             bar = tqdm(total=(n_epochs - start) * steps_per_epoch, desc=f"latent {st}", unit="step",
                        disable=not (progress and is_main))
             try:
@@ -523,7 +497,8 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                     sums: dict[str, float] = {}
                     for step in range(steps_per_epoch):
                         idx = batches[step]
-                        lr = learning_rate(config, epoch * steps_per_epoch + step, n_epochs * steps_per_epoch)
+                        lr = runs.learning_rate(epoch * steps_per_epoch + step, config.lr, total - 1, warm,
+                                                config.lr_final, config.lr_schedule)
                         for group in opt.param_groups:
                             group["lr"] = lr
                         b = {k: v.to(device) for k, v in trainset.batch(idx, st, seed, epoch).items()}
@@ -562,18 +537,18 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                         _set_stage_mode(model, st, config.single_stage)
                     if is_main:
                         out.mkdir(parents=True, exist_ok=True)
-                        _save_checkpoint(out, {
+                        state = {
                             "format": CKPT_FORMAT, "version": CKPT_VERSION, "package_version": __version__,
                             "config": config_to_dict(config), "seed": seed, "world_size": world,
                             "data": {"root": str(Path(data_dir).resolve()), "ids": trainset.ids},
                             "stage": st, "epoch": epoch + 1, "completed": list(completed),
-                            "model": model.state_dict(), "optimizer": opt.state_dict(), "rng": _rng_state(),
+                            "model": model.state_dict(), "optimizer": opt.state_dict(), "rng": runs.rng_state(),
                             "history": history, "latent_stats": latent_stats,
-                            "latent_queue": queue[0] if queue else None})
-                        _write_metrics(out, history)
+                            "latent_queue": queue[0] if queue else None}
                         # the plot costs ~0.3 s: draw it at the end of a stage and at most once a minute
-                        if done or time.monotonic() - last_plot > PLOT_EVERY_S:
-                            plot_loss_curve(history, out / CURVE)
+                        plot = done or time.monotonic() - last_plot > PLOT_EVERY_S
+                        runs.save_run(out, state, plot_loss_curve if plot else None)
+                        if plot:
                             last_plot = time.monotonic()
                     if world > 1:
                         dist.barrier()

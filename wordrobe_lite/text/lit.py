@@ -32,10 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
-from ..config import EmbedderConfig, config_differences
+from .. import fileio, runs
+from ..config import EmbedderConfig
+from ..runs import CHECKPOINT
 
-CHECKPOINT = "checkpoint.pt"
+COMMAND = "wordrobe train embedder --out RUN"
 CKPT_FORMAT = "wordrobe_lite.embedder_checkpoint"
 CKPT_VERSION = 1
 POOL_FORMAT = "wordrobe_lite.embedder_pool"
@@ -213,15 +214,6 @@ def build_pool(data_dir, config: EmbedderConfig, seed: int, split: str = "train"
 
 
 # ------------------------------------------------------------------------------------------------- training
-def learning_rate(config: EmbedderConfig, step: int) -> float:
-    """Linear warm-up over ``warmup_steps``, then cosine from lr to lr * lr_final (a pure function of the step)."""
-    if step < config.warmup_steps:
-        return config.lr * (step + 1) / config.warmup_steps
-    t = (step - config.warmup_steps) / max(config.steps - config.warmup_steps, 1)
-    t = min(max(t, 0.0), 1.0)
-    return config.lr * (config.lr_final + (1 - config.lr_final) * 0.5 * (1 + math.cos(math.pi * t)))
-
-
 def augment(images: np.ndarray, rng: np.random.Generator):
     """(B, S, S, 3) uint8 -> (B, 3, S, S) float tensor in [0, 1]: random scale (0.9-1.1), shift (6 %) and mirror,
     resampled bilinearly on white."""
@@ -271,40 +263,19 @@ def modality_means(tower, pool: Pool, batch_size: int = 256) -> dict:
 
 
 def read_checkpoint(path) -> dict:
-    """Load a embedder training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    return fileio.read_run_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "embedder", "wordrobe train embedder --out RUN")
-
-
-def _save(out: Path, state: dict) -> None:
-    fileio.save_run(out, state, plot_curve)
+    """Load an embedder training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
+    return runs.read_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "embedder", COMMAND)
 
 
 def plot_curve(history: list[dict], path) -> Path:
     """The InfoNCE loss and the batch retrieval accuracy per step, as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     steps = [r for r in history if r.get("event") == "step"]
-    fig = Figure(figsize=(7, 3.2), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
     x = [r["step"] for r in steps]
-    ax.plot(x, [r["loss"] for r in steps], linewidth=1.0, label="InfoNCE loss")
-    ax.set_xlabel("step")
-    ax.set_ylabel("loss")
-    ax2 = ax.twinx()
-    ax2.plot(x, [r["acc"] for r in steps], color="tab:orange", linewidth=0.8, label="batch accuracy")
-    ax2.set_ylim(0, 1)
-    ax2.set_ylabel("batch accuracy")
-    ax.set_title("LiT: image tower vs locked MiniLM")
-    fig.legend(fontsize=8, loc="center right", bbox_to_anchor=(0.88, 0.55))
-    fig.subplots_adjust(left=0.1, right=0.88, bottom=0.15, top=0.9)
-    return fileio.write_figure(path, fig)
-
-
-def _mismatch(saved: dict, config: EmbedderConfig) -> list[str]:
-    now = config.to_dict()
-    return config_differences(saved, now, RESUMABLE_FIELDS)
+    return runs.plot_curves(path, "LiT: image tower vs locked MiniLM", [(x, [r["loss"] for r in steps],
+                                                                         "InfoNCE loss", "-")],
+                            right=[(x, [r["acc"] for r in steps], "batch accuracy",
+                                    {"color": "tab:orange", "linewidth": 0.8})],
+                            right_label="batch accuracy", right_ylim=(0, 1))
 
 
 def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, resume: bool = False,
@@ -322,19 +293,9 @@ def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, res
 
     config = config or EmbedderConfig.default()
     out = Path(out)
-    state = None
-    if (out / CHECKPOINT).is_file():
-        if not resume:
-            raise FileExistsError(f"{out} already holds an embedder run; pass --resume (resume=True) to continue it, "
-                                  "or choose another --out folder")
-        state = read_checkpoint(out)
-        bad = _mismatch(state["config"], config)
-        if bad:
-            raise ValueError(f"cannot resume {out}: its config differs ({'; '.join(bad)})")
-        if int(state["seed"]) != int(seed):
-            raise ValueError(f"cannot resume {out}: it was trained with seed {state['seed']}, not {seed}")
-    elif resume:
-        raise FileNotFoundError(f"nothing to resume: {out / CHECKPOINT} does not exist; drop --resume")
+    state = runs.open_run(out, CKPT_FORMAT, CKPT_VERSION, "embedder", COMMAND, resume)
+    if state is not None:
+        runs.check_resume(out, state, config.to_dict(), seed, RESUMABLE_FIELDS)
     out.mkdir(parents=True, exist_ok=True)
     t_data = time.perf_counter()
     pool = build_pool(Path(data_dir) if data_dir else out / "data", config, seed, "train", progress)
@@ -374,7 +335,7 @@ def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, res
         t0 = time.perf_counter()
         rng = np.random.default_rng([int(seed), 0x11A, step])
         for g in opt.param_groups:
-            g["lr"] = learning_rate(config, step)
+            g["lr"] = runs.learning_rate(step, config.lr, config.steps, config.warmup_steps, config.lr_final)
         idx, var = sample_batch(pool, by_garment, config.batch_size, rng)
         z = tower(augment(pool.images[idx], rng))
         loss, acc = info_nce(z, torch.from_numpy(pool.text[idx, var]), logit_scale)
@@ -389,10 +350,10 @@ def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, res
         history.append(rec)
         bar.set_postfix(loss=f"{rec['loss']:.3f}", acc=f"{rec['acc']:.2f}")
         if (step + 1) % config.checkpoint_every == 0 and step + 1 < config.steps:
-            _save(out, snapshot(step + 1))
+            runs.save_run(out, snapshot(step + 1), plot_curve)
         for cb in callbacks:
             cb(step + 1, rec)
     bar.close()
     means = modality_means(tower, pool)
-    _save(out, snapshot(config.steps, means))
+    runs.save_run(out, snapshot(config.steps, means), plot_curve)
     return out / CHECKPOINT

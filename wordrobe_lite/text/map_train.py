@@ -27,21 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
-from ..config import MappingConfig, config_differences
+from .. import runs
+from ..config import MappingConfig
+from ..runs import CHECKPOINT
 
-CHECKPOINT = "checkpoint.pt"
+COMMAND = "wordrobe train mapping --out RUN"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
 CKPT_VERSION = 1
 #: Config fields that may change on resume; every other field must match the checkpoint.
 RESUMABLE_FIELDS = ("steps", "checkpoint_every", "eval_every")
-
-
-def learning_rate(config: MappingConfig, step: int) -> float:
-    """Linear warm-up, then cosine from lr to lr * lr_final (the schedule of `wordrobe_lite.text.lit`)."""
-    from .lit import learning_rate as lit_rate
-
-    return lit_rate(config, step)
 
 
 def mapping_loss(pred, target, loss: str = "l1", cos_weight: float = 1.0):
@@ -98,43 +92,21 @@ def evaluate(net, held_out, train_mean) -> dict:
 
 def read_checkpoint(path) -> dict:
     """Load a mapping training checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    return fileio.read_run_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "mapping", "wordrobe train mapping --out RUN")
-
-
-def _save(out: Path, state: dict) -> None:
-    fileio.save_run(out, state, plot_curve)
+    return runs.read_checkpoint(path, CKPT_FORMAT, CKPT_VERSION, "mapping", COMMAND)
 
 
 def plot_curve(history: list[dict], path) -> Path:
     """Training loss per step and the held-out MSEs at each evaluation, as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     steps = [r for r in history if r.get("event") == "step"]
     evals = [r for r in history if r.get("event") == "eval" and r.get("mse_image") is not None]
-    fig = Figure(figsize=(7, 3.2), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    ax.plot([r["step"] for r in steps], [r["loss"] for r in steps], linewidth=0.8, label="training loss")
-    ax.set_xlabel("step")
-    ax.set_ylabel("loss (standardised latents)")
-    if evals:
-        ax2 = ax.twinx()
-        x = [r["step"] for r in evals]
-        ax2.plot(x, [r["mse_image"] for r in evals], "o-", color="tab:orange", label="held-out MSE (renders)")
-        ax2.plot(x, [r["mse_text"] for r in evals], "s--", color="tab:green", label="held-out MSE (captions)")
-        ax2.axhline(evals[-1]["mse_const"], color="grey", linewidth=0.8, linestyle=":", label="mean-latent MSE")
-        ax2.set_ylabel("MSE (latent units)")
-        ax2.legend(fontsize=7, loc="upper right")
-    ax.set_title("MLP_map training")
-    ax.legend(fontsize=7, loc="upper center")
-    fig.subplots_adjust(left=0.1, right=0.88, bottom=0.15, top=0.9)
-    return fileio.write_figure(path, fig)
-
-
-def _mismatch(saved: dict, config: MappingConfig) -> list[str]:
-    now = config.to_dict()
-    return config_differences(saved, now, RESUMABLE_FIELDS)
+    x = [r["step"] for r in evals]
+    right = [(x, [r["mse_image"] for r in evals], "held-out MSE (renders)", {"color": "tab:orange", "marker": "o"}),
+             (x, [r["mse_text"] for r in evals], "held-out MSE (captions)",
+              {"color": "tab:green", "marker": "s", "linestyle": "--"}),
+             (x, [r["mse_const"] for r in evals], "mean-latent MSE", {"color": "grey", "linestyle": ":"})]
+    loss = ([r["step"] for r in steps], [r["loss"] for r in steps], "training loss", {"linewidth": 0.8})
+    return runs.plot_curves(path, "MLP_map training", [loss], ylabel="loss (standardised latents)",
+                            right=right if evals else (), right_label="MSE (latent units)")
 
 
 def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0, resume: bool = False,
@@ -157,23 +129,12 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
         raise ValueError(f"the mapping needs at least 2 training garments, the pairs have {len(train)}")
     pairs_info = {"key": pairs.info.get("key"), "settings": pairs.info.get("settings"),
                   "n_train": len(train), "n_test": len(held)}
-    state = None
-    if (out / CHECKPOINT).is_file():
-        if not resume:
-            raise FileExistsError(f"{out} already holds a mapping run; pass --resume (resume=True) to continue it, "
-                                  "or choose another --out folder")
-        state = read_checkpoint(out)
-        bad = _mismatch(state["config"], config)
-        if bad:
-            raise ValueError(f"cannot resume {out}: its config differs ({'; '.join(bad)})")
-        if int(state["seed"]) != int(seed):
-            raise ValueError(f"cannot resume {out}: it was trained with seed {state['seed']}, not {seed}")
-        if state.get("pairs") != pairs_info or state["latent"]["digest"] != pairs.info["latent"]["digest"] \
-                or state["embedder"] != pairs.info["embedder"]:
-            raise ValueError(f"cannot resume {out}: it was trained on other pairs (another embedder, latent model "
-                             "or render settings)")
-    elif resume:
-        raise FileNotFoundError(f"nothing to resume: {out / CHECKPOINT} does not exist; drop --resume")
+    state = runs.open_run(out, CKPT_FORMAT, CKPT_VERSION, "mapping", COMMAND, resume)
+    if state is not None:  # the pairs must be the same: same embedder, latent model and render settings
+        runs.check_resume(out, state, config.to_dict(), seed, RESUMABLE_FIELDS,
+                          pairs=(state.get("pairs"), pairs_info), latent_model=(state["latent"]["digest"],
+                                                                                pairs.info["latent"]["digest"]),
+                          embedder=(state["embedder"], pairs.info["embedder"]))
     out.mkdir(parents=True, exist_ok=True)
 
     mean = train.phi.astype(np.float64).mean(0)
@@ -207,7 +168,7 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
         t0 = time.perf_counter()
         rng = np.random.default_rng([int(seed), 0x3AF, step])
         for g in opt.param_groups:
-            g["lr"] = learning_rate(config, step)
+            g["lr"] = runs.learning_rate(step, config.lr, config.steps, config.warmup_steps, config.lr_final)
         x, gi, _ = sample_batch(train, config, rng)
         loss = mapping_loss(net.standardised(torch.from_numpy(x)), targets[gi], config.loss, config.cos_weight)
         opt.zero_grad(set_to_none=True)
@@ -220,14 +181,14 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
             history.append({"event": "eval", "step": step + 1, **evaluate(net, held, mean)})
             bar.set_postfix(loss=f"{rec['loss']:.3f}", mse=f"{history[-1]['mse_image'] or 0:.4f}")
         if (step + 1) % config.checkpoint_every == 0 and step + 1 < config.steps:
-            _save(out, snapshot(step + 1))
+            runs.save_run(out, snapshot(step + 1), plot_curve)
         for cb in callbacks:
             cb(step + 1, rec)
     bar.close()
     result = evaluate(net, held, mean)
     result.update(steps=int(config.steps), train_s=round(train_s, 2), supervision=config.supervision,
                   loss=config.loss, seed=int(seed))
-    _save(out, snapshot(config.steps, result))
+    runs.save_run(out, snapshot(config.steps, result), plot_curve)
     return out / CHECKPOINT
 
 

@@ -29,15 +29,15 @@ A model file (``torch.load(weights_only=True)``; the shipped ``wordrobe_lite/ass
 from __future__ import annotations
 
 import hashlib
-import io
 from pathlib import Path
 
 import torch
 from torch import nn
 
-from .. import fileio
+from .. import runs
 from ..config import MappingConfig
 from ..paths import ASSETS
+from .map_train import CKPT_FORMAT, CKPT_VERSION, COMMAND, read_checkpoint
 
 ASSET_FORMAT = "wordrobe_lite.mapping_asset"
 ASSET_VERSION = 1
@@ -211,31 +211,11 @@ def read_mapping_state(path=None) -> dict:
         if not DEFAULT_ASSET.is_file():
             raise _missing_default()
         path = DEFAULT_ASSET
-    path = Path(path)
-    if path.is_dir():
-        from .map_train import CHECKPOINT
-
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"mapping {path} not found; train one with `wordrobe train mapping --out RUN`")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable wordrobe_lite mapping file ({exc})") from exc
-    if not isinstance(state, dict):
-        raise ValueError(f"{path} is not a wordrobe_lite mapping file")
-    if state.get("format") == ASSET_FORMAT:
-        if state.get("version") != ASSET_VERSION:
-            raise ValueError(f"{path} has mapping-file version {state.get('version')}; this wordrobe_lite reads "
-                             f"{ASSET_VERSION}")
-    else:
-        from .map_train import read_checkpoint
-
-        state = read_checkpoint(path)
-        state = {**state, "info": {"steps": int(state["step"]), "train_s": round(float(state.get("train_s", 0.0)), 1),
-                                   "result": state.get("result"), "pairs": state.get("pairs", {})}}
-    model = {k: (v.float() if v.is_floating_point() else v) for k, v in state["model"].items()}
-    return {**state, "model": model, "source": str(path)}
+    state = runs.read_model(path, ASSET_FORMAT, ASSET_VERSION, "mapping", COMMAND, CKPT_FORMAT, CKPT_VERSION)
+    if state["format"] == CKPT_FORMAT:
+        state["info"] = {"steps": int(state["step"]), "train_s": round(float(state.get("train_s", 0.0)), 1),
+                         "result": state.get("result"), "pairs": state.get("pairs", {})}
+    return state
 
 
 def load_mapping(path=None, embedder=None, space=None) -> Mapping:
@@ -251,26 +231,19 @@ def load_mapping(path=None, embedder=None, space=None) -> Mapping:
 
 
 def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
-    """Write a finished training run as a small model file (fp16 weights by default), atomically."""
-    from .. import __version__
-    from .map_train import read_checkpoint
-
-    if dtype not in ("float16", "float32"):
-        raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
+    """Write a finished training run as a small model file (fp16 weights by default, the standardisation buffers
+    ``latent_*`` in float32), atomically."""
+    runs.check_dtype(dtype)
     ckpt = read_checkpoint(run)
     if int(ckpt["step"]) < int(MappingConfig.from_dict(ckpt["config"]).steps) or ckpt.get("result") is None:
         raise ValueError(f"{run} is not finished; finish it with `wordrobe train mapping ... --resume`")
-    tdt = getattr(torch, dtype)
-    model = {k: (v.to(tdt) if v.is_floating_point() and not k.startswith("latent_") else v).clone()
-             for k, v in ckpt["model"].items()}
-    state = {"format": ASSET_FORMAT, "version": ASSET_VERSION, "package_version": __version__,
-             "config": ckpt["config"], "seed": int(ckpt["seed"]), "model": model, "embedder": ckpt["embedder"],
-             "latent": ckpt["latent"], "in_dim": int(ckpt["in_dim"]), "latent_dim": int(ckpt["latent_dim"]),
-             "info": {"steps": int(ckpt["step"]), "train_s": round(float(ckpt.get("train_s", 0.0)), 1),
-                      "result": ckpt["result"], "pairs": ckpt.get("pairs", {}), **dict(info or {})}}
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    return fileio.atomic_write_bytes(Path(out), buf.getvalue())
+    return runs.write_model(out, ASSET_FORMAT, ASSET_VERSION, {
+        "config": ckpt["config"], "seed": int(ckpt["seed"]), "model": runs.cast_weights(ckpt["model"], dtype,
+                                                                                        keep=("latent_",)),
+        "embedder": ckpt["embedder"], "latent": ckpt["latent"], "in_dim": int(ckpt["in_dim"]),
+        "latent_dim": int(ckpt["latent_dim"]),
+        "info": {"steps": int(ckpt["step"]), "train_s": round(float(ckpt.get("train_s", 0.0)), 1),
+                 "result": ckpt["result"], "pairs": ckpt.get("pairs", {}), **dict(info or {})}})
 
 
 def export_mapping_onnx(mapping: Mapping, path) -> Path:

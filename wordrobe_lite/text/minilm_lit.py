@@ -15,13 +15,13 @@ the means and the text tower's name, so any retraining gives a new identity.
 from __future__ import annotations
 
 import hashlib
-import io
 from pathlib import Path
 
-from .. import fileio
+from .. import runs
 from ..config import EmbedderConfig
 from ..paths import ASSETS
 from .embedder import Embedder
+from .lit import CKPT_FORMAT, CKPT_VERSION, COMMAND, read_checkpoint
 from .towers import TEXT_DIM, image_tower_from_config, text_tower
 
 ASSET_FORMAT = "wordrobe_lite.embedder_asset"
@@ -99,62 +99,31 @@ def read_weights(weights=None) -> dict:
             raise FileNotFoundError(f"the shipped embedder weights {path} are missing; reinstall wordrobe_lite or "
                                     "train them: bash experiments/train_embedder.sh")
     else:
-        path = Path(weights)
-    if path.is_dir():
-        from .lit import CHECKPOINT
-
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found; train an embedder first (`wordrobe train embedder --out RUN`)")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable wordrobe_lite embedder file ({exc})") from exc
-    if not isinstance(state, dict):
-        raise ValueError(f"{path} is not a wordrobe_lite embedder file")
-    if state.get("format") == ASSET_FORMAT:
-        if state.get("version") != ASSET_VERSION:
-            raise ValueError(f"{path} has embedder-file version {state.get('version')}; this wordrobe_lite reads "
-                             f"{ASSET_VERSION}")
-    else:
-        from .lit import read_checkpoint
-
-        state = read_checkpoint(path)
-        if state.get("means") is None:
-            raise ValueError(f"{path} is an unfinished training run (no modality means yet); finish it with "
-                             "`wordrobe train embedder --out RUN --resume`")
-    model = {k: (v.float() if v.is_floating_point() else v) for k, v in state["model"].items()}
+        path = weights
+    state = runs.read_model(path, ASSET_FORMAT, ASSET_VERSION, "embedder", COMMAND, CKPT_FORMAT, CKPT_VERSION)
+    if state["format"] == CKPT_FORMAT and state.get("means") is None:
+        raise ValueError(f"{state['source']} is an unfinished training run (no modality means yet); finish it with "
+                         "`wordrobe train embedder --out RUN --resume`")
     means = {k: torch.as_tensor(v).float() for k, v in (state.get("means") or {}).items()}
-    return {"config": state["config"], "model": model, "means": means or None, "seed": state.get("seed"),
+    return {"config": state["config"], "model": state["model"], "means": means or None, "seed": state.get("seed"),
             "logit_scale": float(state["logit_scale"]) if state.get("logit_scale") is not None else None,
-            "info": dict(state.get("info") or {}), "source": str(path)}
+            "info": dict(state.get("info") or {}), "source": state["source"]}
 
 
 def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
     """Write a finished training run as a small model file (fp16 weights by default), atomically; returns its path."""
-    import torch
-
-    from .. import __version__
-    from .lit import read_checkpoint
-
-    if dtype not in ("float16", "float32"):
-        raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
+    runs.check_dtype(dtype)
     ckpt = read_checkpoint(run)
     if ckpt.get("means") is None:
         raise ValueError(f"{run} is not finished (no modality means yet); finish it with --resume")
-    tdt = getattr(torch, dtype)
-    model = {k: (v.to(tdt) if v.is_floating_point() else v).clone() for k, v in ckpt["model"].items()}
-    state = {"format": ASSET_FORMAT, "version": ASSET_VERSION, "package_version": __version__,
-             "config": ckpt["config"], "seed": ckpt["seed"], "model": model,
-             "logit_scale": float(ckpt["logit_scale"]), "means": {k: v.float().clone() for k, v in ckpt["means"].items()},
-             "text_tower": text_tower().tag,
-             "info": {"steps": int(ckpt["step"]), "train_s": round(float(ckpt.get("train_s", 0.0)), 1),
-                      "data_s": round(float(ckpt.get("data_s", 0.0)), 1),
-                      "n_train_renders": int(ckpt.get("n_train_renders", 0)),
-                      "n_train_garments": int(ckpt.get("n_train_garments", 0)), **dict(info or {})}}
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    return fileio.atomic_write_bytes(Path(out), buf.getvalue())
+    return runs.write_model(out, ASSET_FORMAT, ASSET_VERSION, {
+        "config": ckpt["config"], "seed": ckpt["seed"], "model": runs.cast_weights(ckpt["model"], dtype),
+        "logit_scale": float(ckpt["logit_scale"]), "means": {k: v.float().clone() for k, v in ckpt["means"].items()},
+        "text_tower": text_tower().tag,
+        "info": {"steps": int(ckpt["step"]), "train_s": round(float(ckpt.get("train_s", 0.0)), 1),
+                 "data_s": round(float(ckpt.get("data_s", 0.0)), 1),
+                 "n_train_renders": int(ckpt.get("n_train_renders", 0)),
+                 "n_train_garments": int(ckpt.get("n_train_garments", 0)), **dict(info or {})}})
 
 
 def export_image_tower_onnx(embedder: MiniLMLiT, path, centred: bool | None = None) -> Path:
