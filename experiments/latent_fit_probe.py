@@ -56,7 +56,8 @@ def train_oracle(data, cfg, steps: int, seed: int) -> list[dict]:
 
     from wordrobe_lite.latent.losses import dist_loss, grad_loss
     from wordrobe_lite.latent.models import GarmentUDF, udf_and_grad
-    from wordrobe_lite.latent.train import TrainSet, learning_rate
+    from wordrobe_lite.latent.train import TrainSet
+    from wordrobe_lite.runs import learning_rate
 
     torch.manual_seed(seed)
     ts = TrainSet(data, cfg, stages=("coarse",))
@@ -70,7 +71,8 @@ def train_oracle(data, cfg, steps: int, seed: int) -> list[dict]:
     for step in range(steps):
         idx = np.sort(rng.choice(len(ts), min(cfg.batch_size, len(ts)), replace=False))
         for g in opt.param_groups:
-            g["lr"] = learning_rate(cfg, step, steps)
+            g["lr"] = learning_rate(step, cfg.lr, steps - 1, int(round(cfg.lr_warmup * steps)), cfg.lr_final,
+                                    cfg.lr_schedule)
         b = ts.batch(idx, "coarse", seed, step)
         z = codes(torch.as_tensor(idx))
         logits, _, pred_grad = udf_and_grad(model, z, b["queries"], "coarse", create_graph=True)

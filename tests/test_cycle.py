@@ -118,7 +118,7 @@ def test_cycle_errors_name_the_problem(cycled, tmp_path):
     from wordrobe_lite.latent.cycle import refine_encoder
 
     data, run, out, path = cycled
-    with pytest.raises(ValueError, match="another seed"):
+    with pytest.raises(ValueError, match="trained with seed 0, not 1"):
         refine_encoder(run, data, out, CFG, seed=1, progress=False)
     with pytest.raises(FileNotFoundError, match="not found"):
         refine_encoder(tmp_path / "nope", data, tmp_path / "o", CFG, progress=False)

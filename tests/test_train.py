@@ -186,7 +186,7 @@ def test_run_folder_errors(data_dir, tmp_path):
     with pytest.raises(ValueError, match="coarse stage is complete"):
         train_latent(data_dir, tmp_path / "run", cfg, stage="fine", progress=False)
     train_latent(data_dir, tmp_path / "run", cfg, progress=False)
-    with pytest.raises(ValueError, match="already holds a training run"):
+    with pytest.raises(ValueError, match="already holds a latent run"):
         train_latent(data_dir, tmp_path / "run", cfg, progress=False)
     with pytest.raises(ValueError, match="grid_width: checkpoint 32 vs now 16"):
         train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, grid_width=16), resume=True,
@@ -260,15 +260,15 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
 
 def test_learning_rate_schedule_is_a_pure_function_of_the_step():
-    from wordrobe_lite.latent.train import learning_rate
+    from wordrobe_lite.runs import learning_rate
 
     cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1, lr_schedule="cosine")
-    lrs = [learning_rate(cfg, s, 50) for s in range(50)]
+    # a stage of 50 steps as `train_latent` schedules it: cosine down to lr * lr_final at its last step
+    lrs = [learning_rate(s, cfg.lr, 49, 0, cfg.lr_final, cfg.lr_schedule) for s in range(50)]
     assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(1e-4)
     assert all(a >= b for a, b in zip(lrs, lrs[1:]))                  # decays monotonically
     assert lrs[25] == pytest.approx(1e-4 + 0.9e-3 * 0.5 * (1 + math.cos(math.pi * 25 / 49)))
-    flat = dataclasses.replace(cfg, lr_schedule="constant")
-    assert {learning_rate(flat, s, 50) for s in range(50)} == {1e-3}
+    assert {learning_rate(s, cfg.lr, 49, 0, cfg.lr_final, "constant") for s in range(50)} == {1e-3}
     with pytest.raises(ValueError, match="lr_schedule"):
         (dataclasses.replace(cfg, lr_schedule="linear"))
     with pytest.raises(ValueError, match="lr_final"):

@@ -214,8 +214,8 @@ def plot_curves(path, title: str, curves, ylabel: str = "loss", right=(), right_
 
     def draw(axis, rows):
         for x, y, label, style in rows:
-            fmt, kw = (style, {}) if isinstance(style, str) else ("", dict(style))
-            axis.plot(x, y, fmt, label=label, **{"linewidth": 1.0, **kw})
+            fmt, kw = ((style,), {}) if isinstance(style, str) else ((), dict(style))
+            axis.plot(x, y, *fmt, label=label, **{"linewidth": 1.0, **kw})
 
     draw(ax, curves)
     if log:
