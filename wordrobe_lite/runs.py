@@ -52,10 +52,10 @@ def learning_rate(step: int, lr: float, end: int, warmup: int = 0, lr_final: flo
     A linear warm-up over the first ``warmup`` steps (lr/warmup up to lr; Goyal et al. 2017), then ``schedule``
     "constant" (lr) or "cosine" (Loshchilov & Hutter, SGDR 2017) from lr at step ``warmup`` down to lr * lr_final
     at step ``end`` (held after it; constant when ``end <= warmup``).  ``overlap=True``: the cosine runs from
-    step 0 and the warm-up ramp ``min(1, (step + 1) / warmup)`` multiplies it.
+    step 0 to step ``end`` and the warm-up ramp ``min(1, (step + 1) / warmup)`` multiplies it.
     """
     lr = float(lr)
-    if overlap:
+    if overlap:  # (numpy's cos, as the cycle stage and `latent.fit` always computed it: the same numbers)
         ramp = min(1.0, (step + 1) / max(int(warmup), 1))
         return lr * ramp * (lr_final + (1 - lr_final) * 0.5 * (1 + np.cos(np.pi * step / end)))
     if step < warmup:
@@ -66,6 +66,15 @@ def learning_rate(step: int, lr: float, end: int, warmup: int = 0, lr_final: flo
         raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}")
     t = min(max((step - warmup) / (end - warmup), 0.0), 1.0)
     return lr * (lr_final + (1.0 - lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
+
+
+def adamw(parameters, lr: float, weight_decay: float):
+    """AdamW with weight decay on the matrices only (biases, norms and scalars undecayed, as in nanoGPT)."""
+    import torch
+
+    params = list(parameters)
+    return torch.optim.AdamW([{"params": [p for p in params if p.ndim >= 2], "weight_decay": weight_decay},
+                              {"params": [p for p in params if p.ndim < 2], "weight_decay": 0.0}], lr=lr)
 
 
 # ------------------------------------------------------------------------------------------- random state

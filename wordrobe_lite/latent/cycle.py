@@ -343,10 +343,9 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     ids = list(base.get("train_ids") or base.get("data", {}).get("ids") or [])
     if not ids:
         raise ValueError(f"{model} does not list its training garments; export it with this wordrobe_lite version")
-    # a checkpoint older than a config field resumes with that field's default
     ckpt = runs.open_run(out, CYCLE_FORMAT, CYCLE_VERSION, "cycle", COMMAND, resume, missing_ok=True,
                          weights_only=False)
-    if ckpt is not None:
+    if ckpt is not None:  # a checkpoint older than a config field resumes with that field's default
         saved = CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict()
         runs.check_resume(out, dict(ckpt, config=saved), config.to_dict(), seed,
                           base_model=(ckpt.get("base_sha256"), base_sha))

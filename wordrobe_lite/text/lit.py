@@ -304,10 +304,7 @@ def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, res
     torch.manual_seed(seed)
     tower = image_tower_from_config(config)
     logit_scale = torch.nn.Parameter(torch.tensor(math.log(1.0 / config.temperature)))
-    decay = [p for p in tower.parameters() if p.ndim >= 2]
-    other = [p for p in tower.parameters() if p.ndim < 2] + [logit_scale]
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": config.weight_decay},
-                             {"params": other, "weight_decay": 0.0}], lr=config.lr)
+    opt = runs.adamw([*tower.parameters(), logit_scale], config.lr, config.weight_decay)
     history, start, train_s = [], 0, 0.0
     if state is not None:
         tower.load_state_dict(state["model"])

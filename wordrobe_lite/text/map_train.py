@@ -141,10 +141,7 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
     std = np.maximum(train.phi.astype(np.float64).std(0), 1e-6)
     torch.manual_seed(int(seed))
     net = build_network(config, pairs.psi.shape[-1], pairs.phi.shape[-1], mean, std)
-    decay = [p for p in net.parameters() if p.ndim >= 2]
-    other = [p for p in net.parameters() if p.ndim < 2]
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": config.weight_decay},
-                             {"params": other, "weight_decay": 0.0}], lr=config.lr)
+    opt = runs.adamw(net.parameters(), config.lr, config.weight_decay)
     history, start, train_s = [], 0, 0.0
     if state is not None:
         net.load_state_dict(state["model"])
