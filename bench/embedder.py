@@ -35,7 +35,7 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(args.threads)
-    from wordrobe_lite.text.embedder import load_embedder
+    from wordrobe_lite.text.factory import load_embedder
     from wordrobe_lite.text.minilm_lit import export_image_tower_onnx
     from wordrobe_lite.text.onnx_export import onnx_session
 

@@ -1,4 +1,4 @@
-"""Benchmark: exact UDF queries/s of `wordrobe_lite.data.udf.unsigned_distance` vs trimesh, and ground-truth time.
+"""Benchmark: exact UDF queries/s of `wordrobe_lite.geometry.udf.unsigned_distance` vs trimesh, and ground-truth time.
 
     python bench/udf.py [--queries 20000] [--repeats 3] [--preset default]
 
@@ -90,7 +90,8 @@ def main(argv=None) -> None:
 
     from wordrobe_lite.data import udf
     from wordrobe_lite.config import DataConfig
-    from wordrobe_lite.garments.frame import to_network
+    from wordrobe_lite.geometry.frame import to_network
+    from wordrobe_lite.geometry.udf import unsigned_distance
 
     name, mesh = _garment()
     net = trimesh.Trimesh(to_network(mesh.vertices), mesh.faces, process=False)
@@ -100,7 +101,7 @@ def main(argv=None) -> None:
     pts = np.ascontiguousarray(q["queries"][rng.permutation(len(q["queries"]))][:n], dtype=np.float64)
 
     methods = {
-        "unsigned_distance (point-cloud-utils)": lambda p: udf.unsigned_distance(net, p)[0],
+        "unsigned_distance (point-cloud-utils)": lambda p: unsigned_distance(net, p)[0],
         "trimesh.proximity.closest_point": lambda p: trimesh.proximity.closest_point(net, p)[1],
     }
     times, dists = {}, {}

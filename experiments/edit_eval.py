@@ -69,7 +69,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     from wordrobe_lite.fileio import atomic_write_bytes, write_json
-    from wordrobe_lite.garments.frame import NET_SCALE
+    from wordrobe_lite.geometry.frame import NET_SCALE
     from wordrobe_lite.garments import generate
     from wordrobe_lite.text.edit import edit_latent, garment_embedding
     from wordrobe_lite.text.garment import Text2Garment

@@ -18,7 +18,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from wordrobe_lite.cli import main
-from wordrobe_lite.garments.frame import NET_CENTER, NET_SCALE
+from wordrobe_lite.geometry.frame import NET_CENTER, NET_SCALE
 from wordrobe_lite.geometry.mesh import sample_surface
 from wordrobe_lite.text import compose as C
 

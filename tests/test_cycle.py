@@ -252,8 +252,9 @@ def test_part_twins_join_the_training_garments_but_not_the_synthetic_codes_or_th
 def test_twin_contrast_queries_lie_on_the_part_one_twin_lacks_with_its_exact_distance(tmp_path):
     from wordrobe_lite.config import DataConfig
     from wordrobe_lite.data import dataset
-    from wordrobe_lite.data.udf import unsigned_distance
-    from wordrobe_lite.garments.frame import frame, to_network
+    from wordrobe_lite.geometry.udf import unsigned_distance
+    from wordrobe_lite.garments.frame import frame
+    from wordrobe_lite.geometry.frame import to_network
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.latent.cycle import CONTRAST_GAP, twin_contrast
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from wordrobe_lite.data import dataset, udf
+from wordrobe_lite.geometry.udf import unsigned_distance
 from wordrobe_lite.config import DataConfig
 
 CFG = DataConfig.tiny()
@@ -61,7 +62,7 @@ def test_layout_index_and_splits(built):
 
 
 def test_open_dataset_round_trip(built):
-    from wordrobe_lite.garments.frame import to_network
+    from wordrobe_lite.geometry.frame import to_network
 
     ds = dataset.open_dataset(built.root)
     seen, unseen = _categories()
@@ -81,10 +82,10 @@ def test_open_dataset_round_trip(built):
     # the stored ground truth is the UDF of the stored meshes (network units), to float32 precision
     for name, mesh in (("fine", fine), ("coarse", coarse)):
         qs = a[f"{name}_queries"][::7].astype(np.float64)
-        d, _ = udf.unsigned_distance(type(mesh)(to_network(mesh.vertices), mesh.faces, process=False), qs)
+        d, _ = unsigned_distance(type(mesh)(to_network(mesh.vertices), mesh.faces, process=False), qs)
         np.testing.assert_allclose(a[f"{name}_udf"][::7], np.minimum(d, 0.1), atol=2e-6)
     # the encoder's point cloud lies on the fine mesh
-    d, _ = udf.unsigned_distance(type(fine)(to_network(fine.vertices), fine.faces, process=False),
+    d, _ = unsigned_distance(type(fine)(to_network(fine.vertices), fine.faces, process=False),
                                  a["points"].astype(np.float64))
     assert d.max() < 1e-5
     # the mesh file is the generator's garment for that seed (rounded to the OBJ's micrometres)

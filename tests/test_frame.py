@@ -6,7 +6,8 @@ import pytest
 
 from wordrobe_lite import cli
 from wordrobe_lite.config import DataConfig, fast_mode
-from wordrobe_lite.garments import NET_SCALE, frame, from_network, to_network
+from wordrobe_lite.garments import frame
+from wordrobe_lite.geometry.frame import NET_SCALE, from_network, to_network
 
 
 def test_landmarks_are_ordered_bottom_to_top():

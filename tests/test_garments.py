@@ -12,7 +12,8 @@ from wordrobe_lite import garments
 from wordrobe_lite.garments import body, captions, params
 from wordrobe_lite.geometry import topology
 from wordrobe_lite.geometry.mesh import face_areas
-from wordrobe_lite.garments.frame import frame, to_network
+from wordrobe_lite.garments.frame import frame
+from wordrobe_lite.geometry.frame import to_network
 
 EXPECTED_LOOPS = {
     "tee": 4, "tee_sleeveless": 4, "dress": 4, "dress_sleeveless": 4, "wb_dress_sleeveless": 4, "tee_hood": 4,

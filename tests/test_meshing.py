@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 from wordrobe_lite.meshing import extract_mesh
 from wordrobe_lite.geometry.mesh import sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops as _boundary_loops, face_components
+from wordrobe_lite.geometry.udf import unsigned_distance
 
 RES = 64
 H = 2.0 / RES  # voxel size in the default bounds [-1, 1]^3
@@ -356,18 +357,17 @@ def test_bad_input_raises_clear_errors(kwargs, match):
 
 
 def test_real_garment_through_exact_udf(real_garments_dir):
-    udf = pytest.importorskip("wordrobe_lite.data.udf")
     gt = trimesh.load(real_garments_dir / "mh_female_pencil_skirt.obj", process=False, force="mesh")
     res = 64
     pad = 3 * gt.extents.max() / res
     bounds = (gt.bounds[0] - pad, gt.bounds[1] + pad)
-    mesh, info = extract_mesh(lambda p: udf.unsigned_distance(gt, p)[0], bounds=bounds, resolution=res,
-                              grad_fn=lambda p: udf.unsigned_distance(gt, p)[1], return_info=True)
+    mesh, info = extract_mesh(lambda p: unsigned_distance(gt, p)[0], bounds=bounds, resolution=res,
+                              grad_fn=lambda p: unsigned_distance(gt, p)[1], return_info=True)
     h = info.voxel_size
     assert len(_boundary_loops(mesh)) == 2  # waist and hem (README of real_garments)
     assert _n_components(mesh) == 1
     assert abs(mesh.area / gt.area - 1) < 0.03
-    assert udf.unsigned_distance(gt, mesh.vertices)[0].max() < h
+    assert unsigned_distance(gt, mesh.vertices)[0].max() < h
 
 
 def test_network_like_udf_with_a_floor_and_no_gradients():
@@ -384,12 +384,11 @@ def test_network_like_udf_with_a_floor_and_no_gradients():
 
 def test_real_tshirt_sleeves_without_cracks(real_garments_dir):
     # thin sleeve tubes with open cuffs: a regression case for the pseudo-sign propagation
-    udf = pytest.importorskip("wordrobe_lite.data.udf")
     gt = trimesh.load(real_garments_dir / "mh_male_tshirt.obj", process=False, force="mesh")
     gt.apply_translation(-gt.bounds.mean(0))
     gt.apply_scale(1.9 / gt.extents.max())  # about the network frame's [-1, 1] box
-    mesh, info = extract_mesh(lambda p: udf.unsigned_distance(gt, p)[0], resolution=128,
-                              grad_fn=lambda p: udf.unsigned_distance(gt, p)[1], return_info=True)
+    mesh, info = extract_mesh(lambda p: unsigned_distance(gt, p)[0], resolution=128,
+                              grad_fn=lambda p: unsigned_distance(gt, p)[1], return_info=True)
     assert len(_boundary_loops(mesh)) == 4  # neck, waist, two cuffs
     assert _n_components(mesh) == 1
     assert abs(mesh.area / gt.area - 1) < 0.02

@@ -12,7 +12,8 @@ import torch
 
 from wordrobe_lite.config import EmbedderConfig
 from wordrobe_lite.text import lit
-from wordrobe_lite.text.embedder import EmbedderMismatch, check_identity, load_embedder
+from wordrobe_lite.text.embedder import EmbedderMismatch, check_identity
+from wordrobe_lite.text.factory import load_embedder
 from wordrobe_lite.text.minilm_lit import DEFAULT_ASSET, MiniLMLiT
 
 TINY = EmbedderConfig.tiny()

@@ -47,7 +47,7 @@ def synthetic_pairs(n: int = 160, n_test: int = 40, dim: int = 32, latent: int =
 @pytest.fixture(scope="module")
 def models(pretrained_space):
     """The shipped latent model and embedder (the mapping under test is trained here, against them)."""
-    from wordrobe_lite.text.embedder import load_embedder
+    from wordrobe_lite.text.factory import load_embedder
 
     return pretrained_space, load_embedder("minilm-lit")
 
@@ -424,7 +424,7 @@ def test_a_mapping_on_the_clip_backend_trains_and_generates_end_to_end(tiny_clip
     cfg = dataclasses.replace(SMALL, categories=("skirt_4_panels", "tee"), garments_per_category=2, steps=20)
     run = tmp_path / "clip_run"
     space, _ = models
-    from wordrobe_lite.text.embedder import load_embedder
+    from wordrobe_lite.text.factory import load_embedder
 
     emb = load_embedder("clip")
     p = pairs_mod.build_pairs(tmp_path / "pairs", cfg, 0, emb, space)

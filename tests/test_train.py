@@ -325,7 +325,7 @@ def test_hard_negatives_lie_on_other_garments_with_this_garments_exact_udf(data_
     """Hard negatives: extra queries on the OTHER garments' surfaces, labelled with this garment's exact (clipped)
     UDF and gradient, the same for the same seed (they carve ghost parts of other garments away)."""
     from wordrobe_lite.data.dataset import open_dataset
-    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.udf import unsigned_distance
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.latent.train import TrainSet
 
@@ -353,7 +353,7 @@ def test_mined_negatives_are_where_the_model_predicts_surface_with_this_garments
     """Mined negatives: of a uniform pool, the points with the smallest UDF the model predicts under this garment's
     code, labelled with this garment's exact (clipped) UDF; the model's BatchNorm statistics stay as they were."""
     from wordrobe_lite.data.dataset import open_dataset
-    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.udf import unsigned_distance
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.latent.models import GarmentUDF, logits_to_udf
     from wordrobe_lite.latent.train import TrainSet

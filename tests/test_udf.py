@@ -6,6 +6,7 @@ import pytest
 import trimesh
 
 from wordrobe_lite.data import udf
+from wordrobe_lite.geometry.udf import unsigned_distance
 from wordrobe_lite.config import DataConfig
 
 
@@ -63,7 +64,7 @@ def test_unsigned_distance_matches_brute_force():
     mesh = _open_hemisphere()
     rng = np.random.default_rng(0)
     p = np.concatenate([rng.uniform(-0.8, 0.8, (300, 3)), rng.normal(scale=0.05, size=(100, 3))])
-    d, g = udf.unsigned_distance(mesh, p, chunk=97)  # chunking must not change anything
+    d, g = unsigned_distance(mesh, p, chunk=97)  # chunking must not change anything
     d_ref, closest = _brute_udf(mesh, p)
     assert d.dtype == np.float64 and g.dtype == np.float64
     assert d.shape == (400,) and g.shape == (400, 3)
@@ -72,16 +73,16 @@ def test_unsigned_distance_matches_brute_force():
     np.testing.assert_allclose(g, g_ref, atol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-9)
     # the gradient points away from the closest point: walking half-way back along it halves the distance
-    d2, _ = udf.unsigned_distance(mesh, p - 0.5 * d[:, None] * g)
+    d2, _ = unsigned_distance(mesh, p - 0.5 * d[:, None] * g)
     np.testing.assert_allclose(d2, 0.5 * d, atol=1e-9)
     # query - dist * grad is a point on the surface
-    d3, _ = udf.unsigned_distance(mesh, p - d[:, None] * g)
+    d3, _ = unsigned_distance(mesh, p - d[:, None] * g)
     assert d3.max() < 1e-9
 
 
 def test_unsigned_distance_on_surface_uses_face_normal():
     mesh = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], process=False)
-    d, g = udf.unsigned_distance(mesh, [[0.2, 0.2, 0.0], [0.2, 0.2, 0.5]])
+    d, g = unsigned_distance(mesh, [[0.2, 0.2, 0.0], [0.2, 0.2, 0.5]])
     np.testing.assert_allclose(d, [0.0, 0.5], atol=1e-12)
     np.testing.assert_allclose(np.abs(g[0]), [0, 0, 1], atol=1e-12)
     np.testing.assert_allclose(g[1], [0, 0, 1], atol=1e-12)
@@ -90,16 +91,16 @@ def test_unsigned_distance_on_surface_uses_face_normal():
 def test_unsigned_distance_validates_inputs():
     mesh = _open_hemisphere()
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
-        udf.unsigned_distance(mesh, np.zeros((4, 2)))
+        unsigned_distance(mesh, np.zeros((4, 2)))
     with pytest.raises(ValueError, match="NaN or inf"):
-        udf.unsigned_distance(mesh, [[0.0, np.nan, 0.0]])
+        unsigned_distance(mesh, [[0.0, np.nan, 0.0]])
     with pytest.raises(ValueError, match="no triangle faces"):
-        udf.unsigned_distance(trimesh.Trimesh(np.eye(3), np.zeros((0, 3), int), process=False), np.zeros((1, 3)))
+        unsigned_distance(trimesh.Trimesh(np.eye(3), np.zeros((0, 3), int), process=False), np.zeros((1, 3)))
     bad = trimesh.Trimesh(mesh.vertices.copy(), mesh.faces, process=False)
     bad.vertices[0, 0] = np.inf
     with pytest.raises(ValueError, match="non-finite"):
-        udf.unsigned_distance(bad, np.zeros((1, 3)))
-    d, g = udf.unsigned_distance(mesh, np.zeros((0, 3)))
+        unsigned_distance(bad, np.zeros((1, 3)))
+    d, g = unsigned_distance(mesh, np.zeros((0, 3)))
     assert d.shape == (0,) and g.shape == (0, 3)
 
 
@@ -112,7 +113,7 @@ def test_sample_udf_counts_ranges_clip_and_determinism():
     assert u.min() >= 0 and u.max() == pytest.approx(udf.UDF_CLIP)  # uniform points far away are clipped
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-6)
     assert np.all(u[:500] == 0)                                  # surface queries
-    d_true, _ = udf.unsigned_distance(mesh, q)
+    d_true, _ = unsigned_distance(mesh, q)
     assert d_true[:500].max() < 1e-9                              # really on the surface
     np.testing.assert_allclose(u, np.minimum(d_true, 0.1), atol=1e-9)
     near1, near2 = u[500:900], u[900:1200]
@@ -139,7 +140,7 @@ def test_coarse_mesh_fewer_faces_and_smoother():
     unsmoothed = udf.coarse_mesh(noisy, target_faces=1000, iterations=0)
     assert spread(c) < 0.7 * spread(unsmoothed) and spread(c) < spread(noisy)
     # it stays on the original shape: Taubin smoothing does not shrink (plain Laplacian does, by ~7% here)
-    d, _ = udf.unsigned_distance(noisy, c.vertices)
+    d, _ = unsigned_distance(noisy, c.vertices)
     assert d.mean() < 0.005 and d.max() < 0.02
     lap = udf.coarse_mesh(noisy, target_faces=1000, iterations=10, method="laplacian")
     assert np.linalg.norm(lap.vertices, axis=1).mean() < 0.48 < np.linalg.norm(c.vertices, axis=1).mean()
@@ -151,7 +152,7 @@ def test_coarse_mesh_fewer_faces_and_smoother():
 
 
 def test_ground_truth_arrays_in_network_units():
-    from wordrobe_lite.garments.frame import to_network
+    from wordrobe_lite.geometry.frame import to_network
 
     cyl = trimesh.creation.cylinder(radius=0.2, height=0.5, sections=32)
     keep = np.abs(cyl.face_normals[:, 2]) < 0.5            # open tube (drop the caps)
@@ -170,7 +171,7 @@ def test_ground_truth_arrays_in_network_units():
     r = np.linalg.norm(arrays["points"][:, [0, 2]], axis=1)
     np.testing.assert_allclose(r, 0.2 / 0.95, atol=2e-3)
     net = trimesh.Trimesh(to_network(tube.vertices), tube.faces, process=False)
-    d, _ = udf.unsigned_distance(net, arrays["fine_queries"][-cfg.n_uniform:].astype(np.float64))
+    d, _ = unsigned_distance(net, arrays["fine_queries"][-cfg.n_uniform:].astype(np.float64))
     np.testing.assert_allclose(arrays["fine_udf"][-cfg.n_uniform:], np.minimum(d, 0.1), atol=1e-6)
     # normals are unit and perpendicular to the tube axis
     np.testing.assert_allclose(np.linalg.norm(arrays["normals"], axis=1), 1.0, atol=1e-5)
@@ -182,9 +183,9 @@ def test_unsigned_distance_single_query_matches_batch():
     # point-cloud-utils returns a wrong face for a lone query; unsigned_distance must not
     box = trimesh.creation.box()
     pts = np.array([[2.0, 0.0, 0.0], [0.0, 3.0, 0.1]])
-    d_batch, g_batch = udf.unsigned_distance(box, pts)
+    d_batch, g_batch = unsigned_distance(box, pts)
     for i in range(2):
-        d, g = udf.unsigned_distance(box, pts[i:i + 1])
+        d, g = unsigned_distance(box, pts[i:i + 1])
         assert d[0] == pytest.approx(d_batch[i])
         np.testing.assert_allclose(g[0], g_batch[i])
     assert d_batch[0] == pytest.approx(1.5)

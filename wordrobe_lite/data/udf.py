@@ -1,12 +1,11 @@
-"""Exact unsigned distance fields and DrapeNet-style ground-truth sampling (introduced in notebook 00).
+"""DrapeNet-style ground-truth sampling (introduced in notebook 00).
 
-Surface sampling, mesh checks and normals come from `wordrobe_lite.geometry.mesh`.
+Surface sampling, mesh checks and normals come from `wordrobe_lite.geometry.mesh`, the exact UDF and its
+gradient from `wordrobe_lite.geometry.udf`.
 
-* `unsigned_distance`: exact closest point on a triangle mesh (point-cloud-utils, an AABB tree in C++),
-  distance and unit gradient ``normalize(query - closest)``; the mesh's own units.
 * `sample_udf`: the query distribution of DrapeNet (De Luigi et al., CVPR 2023): points on the surface
   (udf 0), Gaussian offsets around surface samples with sigma 0.003, 0.01 and 0.1, and uniform points in
-  the cube [-1, 1]^3, UDF clipped at 0.1.  Everything in NETWORK units (`garments.frame.to_network`, one
+  the cube [-1, 1]^3, UDF clipped at 0.1.  Everything in NETWORK units (`geometry.frame.to_network`, one
   fixed transform: no per-garment rescaling).
 * `coarse_mesh`: the coarse ground truth used by DrapeNet/WordRobe's first training stage: decimate, then
   Laplacian-smooth (Taubin's non-shrinking variant by default).
@@ -16,55 +15,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.mesh import check_mesh, check_points, face_normals, sample_surface, to_network_mesh
+from ..geometry.mesh import check_mesh, sample_surface, to_network_mesh
+from ..geometry.udf import unsigned_distance
 
 #: Gaussian offset scales of the near-surface queries (network units), as DrapeNet.
 SIGMAS = (0.003, 0.01, 0.1)
 #: UDF values are clipped here (network units), as DrapeNet; the decoder predicts ``(1 - sigmoid) * UDF_CLIP``.
 UDF_CLIP = 0.1
-_CHUNK = 100_000
-
-
-def unsigned_distance(mesh, points, chunk: int = _CHUNK, return_faces: bool = False):
-    """Exact unsigned distance and its gradient from ``points`` (N, 3) to a triangle ``mesh``.
-
-    Returns ``dist`` (N,) and ``grad`` (N, 3), float64, in the mesh's own units.  ``grad`` is the unit vector
-    ``(query - closest) / dist`` (it points away from the surface); for a query exactly on the surface the UDF
-    is not differentiable and the face normal of the closest triangle is returned instead.  Queries are
-    processed in chunks of ``chunk`` to bound memory.  With ``return_faces=True`` the index of each query's
-    closest triangle (N,) comes back as a third array.  Introduced in notebook 00.
-    """
-    import point_cloud_utils as pcu
-
-    v, f = check_mesh(mesh, purpose="a UDF")
-    p = check_points(points)
-    n = len(p)
-    dist = np.empty(n)
-    grad = np.empty((n, 3))
-    faces = np.empty(n, dtype=np.int64)
-    scale = max(float(np.ptp(v, axis=0).max()), 1e-12)
-    for start in range(0, n, max(int(chunk), 1)):
-        q = p[start:start + chunk]
-        # point-cloud-utils 0.34 squeezes a single query and then returns a wrong face for it: query two copies
-        _, fi, bc = pcu.closest_points_on_mesh(np.repeat(q, 2, axis=0) if len(q) == 1 else q, v, f)
-        fi = np.asarray(fi, dtype=np.int64).reshape(-1)[: len(q)]
-        bc = np.asarray(bc, dtype=np.float64).reshape(-1, 3)[: len(q)]
-        closest = np.einsum("nk,nkd->nd", bc, v[f[fi]])
-        diff = q - closest
-        d = np.linalg.norm(diff, axis=1)
-        on = d <= 1e-12 * scale
-        g = np.empty_like(diff)
-        g[~on] = diff[~on] / d[~on, None]
-        if on.any():
-            g[on] = face_normals(v, f[fi[on]], degenerate=(0.0, 1.0, 0.0))  # any unit vector is a subgradient
-        dist[start:start + len(q)] = d
-        grad[start:start + len(q)] = g
-        faces[start:start + len(q)] = fi
-    return (dist, grad, faces) if return_faces else (dist, grad)
 
 
 def sample_udf(mesh_net, counts, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """DrapeNet ground-truth queries for a mesh already in NETWORK units (see `garments.frame.to_network`).
+    """DrapeNet ground-truth queries for a mesh already in NETWORK units (see `geometry.frame.to_network`).
 
     ``counts`` is a `DataConfig` (or anything with ``n_surface``, ``n_near`` (one count per sigma in `SIGMAS`) and
     ``n_uniform``) or a dict with those keys.  Returns float64 ``queries`` (Q, 3), ``udf`` (Q,) clipped at

@@ -4,11 +4,11 @@
 (12 `SEEN` for training, 7 `UNSEEN` for testing, as in the Korosteleva & Lee 2021 dataset used by WordRobe);
 see `generator`, `builder` (geometry), `params` (design parameters), `captions`, `body` and `topology`.
 """
-from .frame import NET_CENTER, NET_SCALE, Frame, frame, from_network, to_network
+from .frame import Frame, frame
 from .generator import Garment, generate, generate_twin
 from .params import CATEGORIES, SEEN, UNSEEN, param_space, sample_params
 
 __all__ = [
-    "NET_CENTER", "NET_SCALE", "Frame", "frame", "from_network", "to_network",
+    "Frame", "frame",
     "CATEGORIES", "SEEN", "UNSEEN", "Garment", "generate", "generate_twin", "param_space", "sample_params",
 ]

@@ -1,4 +1,4 @@
-"""The canonical garment frame and the fixed transform into the network frame.
+"""The canonical garment frame and the landmarks of the reference body.
 
 Every garment in wordrobe_lite, generated or imported, lives in ONE frame (introduced in notebook 00):
 
@@ -10,10 +10,7 @@ Every garment in wordrobe_lite, generated or imported, lives in ONE frame (intro
 anthropometric canon: arm span about equal to height, crotch at about 0.47 H, knee at 0.285 H).
 All garment categories are built from these numbers, and `wordrobe data frame` prints them as JSON.
 
-The network works in a cube [-1, 1]^3 obtained by ONE fixed similarity transform of the canonical frame,
-``x_net = (x - NET_CENTER) * NET_SCALE`` (no per-garment rescaling, so garment size stays meaningful
-to the latent space).  UDF values and sigmas of the DrapeNet sampling are expressed in network units:
-1 network unit = ``1 / NET_SCALE`` = 0.95 m.
+The network units (``x_net = (x - NET_CENTER) * NET_SCALE``) are `wordrobe_lite.geometry.frame`.
 """
 from __future__ import annotations
 
@@ -23,10 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Centre of the network cube in canonical metres (mid-height of the body, on its axis).
-NET_CENTER = np.array([0.0, 0.9, 0.0])
-#: Network units per metre: the cube [-1, 1]^3 covers x, z in [-0.95, 0.95] m and y in [-0.05, 1.85] m.
-NET_SCALE = 1.0 / 0.95
+from ..geometry.frame import NET_CENTER, NET_SCALE
 
 
 @dataclass(frozen=True)
@@ -128,12 +122,3 @@ def frame(arm_angle_deg: float = 0.0) -> Frame:
     """The canonical frame's landmarks (T-pose unless ``arm_angle_deg`` is given)."""
     return _DEFAULT if arm_angle_deg == 0.0 else _DEFAULT.with_arm_angle(arm_angle_deg)
 
-
-def to_network(points: np.ndarray) -> np.ndarray:
-    """Canonical metres -> network cube [-1, 1]^3 (the one fixed transform)."""
-    return (np.asarray(points, dtype=np.float64) - NET_CENTER) * NET_SCALE
-
-
-def from_network(points: np.ndarray) -> np.ndarray:
-    """Network cube -> canonical metres."""
-    return np.asarray(points, dtype=np.float64) / NET_SCALE + NET_CENTER

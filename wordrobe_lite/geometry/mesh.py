@@ -9,7 +9,7 @@ The one home of the mesh code every other module uses:
 * `clean` (trimesh meshes: merge vertices, drop degenerate/duplicate faces and unused vertices) and `weld`
   (vertex/face arrays: merge coincident vertices on a 0.1 um grid, drop tiny faces);
 * `to_network_mesh` / `from_network_mesh`: a mesh in canonical metres <-> network units
-  (`wordrobe_lite.garments.frame.to_network`);
+  (`wordrobe_lite.geometry.frame.to_network`);
 * `face_normals`, `face_areas`, `sample_surface` (area-uniform points and their face normals, seeded).
 """
 from __future__ import annotations
@@ -157,19 +157,19 @@ def weld(vertices: np.ndarray, faces: np.ndarray, min_area: float = 1e-10):
 
 # ----------------------------------------------------------------------------------------------- units
 def to_network_mesh(mesh):
-    """A copy of a mesh in canonical metres, in network units (`wordrobe_lite.garments.frame.to_network`)."""
+    """A copy of a mesh in canonical metres, in network units (`wordrobe_lite.geometry.frame.to_network`)."""
     import trimesh
 
-    from ..garments.frame import to_network
+    from .frame import to_network
 
     return trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
 
 
 def from_network_mesh(mesh):
-    """A copy of a mesh in network units, in canonical metres (`wordrobe_lite.garments.frame.from_network`)."""
+    """A copy of a mesh in network units, in canonical metres (`wordrobe_lite.geometry.frame.from_network`)."""
     import trimesh
 
-    from ..garments.frame import from_network
+    from .frame import from_network
 
     return trimesh.Trimesh(from_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
 

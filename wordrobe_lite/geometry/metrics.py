@@ -3,7 +3,7 @@ deltas (introduced in notebook 01: reconstruction quality; notebook 02: interpol
 
 Units: every distance is in the units of the meshes passed in.  WordRobe/DrapeNet report
 reconstruction errors in network units (the garment frame of
-``wordrobe_lite.garments.frame.to_network``: metres * 1/0.95, centred at the pelvis), so
+``wordrobe_lite.geometry.frame.to_network``: metres * 1/0.95, centred at the pelvis), so
 convert canonical-metre meshes with ``to_network`` before comparing with the paper; the
 chamfer distance is then usually printed times ``CD_REPORT_SCALE`` (the "x 10^-4" columns).
 
@@ -74,7 +74,7 @@ def chamfer_distance(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, n: int = 
 def point_to_surface(mesh_pred: trimesh.Trimesh, mesh_gt: trimesh.Trimesh, n: int = P2S_SAMPLES,
                      seed: int = 0) -> float:
     """Mean distance from ``n`` points sampled on ``mesh_pred`` to the exact surface of ``mesh_gt``."""
-    from ..data.udf import unsigned_distance
+    from .udf import unsigned_distance
 
     p = sample_surface(_check_mesh(mesh_pred, "mesh_pred"), _check_n(n), seed)[0]
     d, _ = unsigned_distance(_check_mesh(mesh_gt, "mesh_gt"), p)

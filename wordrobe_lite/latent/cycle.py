@@ -145,7 +145,7 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
     Gaussian or analogy with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
     their decoded surfaces.  A code whose surface yields fewer than N/2 points (an almost empty decoding) is
     skipped and another drawn.  Same space, config, codes and seed: same pairs."""
-    from .evaluate import projected_points
+    from .fit import projected_points
 
     n_pts = int(space.config.n_points)
     rng = np.random.default_rng([int(seed), 77])
@@ -218,7 +218,7 @@ def twin_contrast(data_dir, ids, twins, near: float = CONTRAST_NEAR, gap: float 
     jacket is shown, at the hood of its twin, how far it is from a hood.
     """
     from ..data.dataset import open_dataset
-    from ..data.udf import unsigned_distance
+    from ..geometry.udf import unsigned_distance
     from ..geometry.mesh import to_network_mesh
 
     src = open_dataset(data_dir)

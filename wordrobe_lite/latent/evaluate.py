@@ -5,7 +5,7 @@ Follows the protocol of WordRobe (Srivastava et al., CVPR 2024), Tables 1 and 4,
 * **Reconstruction** of held-out garments: each test garment's fine mesh is encoded and decoded (MeshUDF
   extraction at ``resolution``); we report the chamfer distance (CD, sum of the two mean *squared*
   nearest-neighbour distances) and the point-to-surface distance (P2S, mean distance from points on the
-  decoded mesh to the ground-truth surface), both in **network units** (`wordrobe_lite.garments.frame.to_network`,
+  decoded mesh to the ground-truth surface), both in **network units** (`wordrobe_lite.geometry.frame.to_network`,
   CD in squared network units; the paper prints CD x 10^4), per category and overall (mean over garments).
 * **Interpolation smoothness** (Delta-area, Delta-volume): ``n_pairs`` random pairs of the evaluated garments and
   random ``alpha ~ U(0, 1)`` (seeded); the decoded garment at ``(1 - alpha) z_a + alpha z_b`` is compared with
@@ -31,6 +31,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+
+from .fit import projected_points
 
 SPLITS = ("unseen", "seen", "all")
 RESULT_FORMAT = "wordrobe_lite.latent_evaluation"
@@ -75,36 +77,6 @@ def _network(mesh):
     return to_network_mesh(mesh)
 
 
-def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None = None, band: float = 0.04,
-                     iters: int = 3) -> np.ndarray:
-    """Points ``(m, 3)`` (network units, m <= n) on the decoded zero level set of latent ``z`` (NDF projection).
-
-    ``8 n`` uniform queries in the cube (seeded), the ``n / 2`` with the smallest predicted UDF below ``band``
-    (1/16 of the cube: about the volume of a garment's clip band) are moved ``iters`` times by ``p <- p - udf(p) * normalize(grad udf(p))`` (the gradient points away from the
-    surface).  Empty when the UDF never comes below ``band``.
-    """
-    import torch
-
-    from .models import udf_and_grad
-
-    rng = np.random.default_rng(int(seed))
-    cand = rng.uniform(-1.0, 1.0, (8 * int(n), 3)).astype(np.float32)
-    f = space.udf_function(z, level)
-    with torch.no_grad():
-        u = np.concatenate([f(torch.from_numpy(c)).cpu().numpy() for c in np.array_split(cand, 8)])
-    order = np.argsort(u, kind="stable")[: max(1, int(n) // 2)]
-    p = torch.from_numpy(cand[order[u[order] < band]])
-    if len(p) == 0:
-        return np.zeros((0, 3))
-    zt = torch.as_tensor(np.asarray(z, dtype=np.float32).reshape(1, -1), device=space.device)
-    lvl = level or space.level
-    for _ in range(int(iters)):
-        _, ud, g = udf_and_grad(space.model, zt, p[None].to(space.device), lvl)
-        g = torch.nn.functional.normalize(g[0].detach(), dim=-1)
-        p = (p - ud[0].detach()[:, None] * g).detach()
-    return p.cpu().numpy().astype(np.float64)
-
-
 def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_samples: int = 20_000,
                           level: str | None = None, method: str = "mesh",
                           refine: int = 0) -> tuple[dict, object, np.ndarray]:
@@ -126,7 +98,7 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
         raise ValueError(f"method must be 'mesh' or 'points', got {method!r}")
     if method == "points":
         z = space.fit(mesh, seed, int(refine), level) if refine else space.encode(mesh, seed=seed)
-        from ..data.udf import unsigned_distance
+        from ..geometry.udf import unsigned_distance
 
         pts = projected_points(space, z, n=n_samples, seed=seed, level=level)
         row = {"faces": int(len(pts)), "cd": None, "p2s": None}

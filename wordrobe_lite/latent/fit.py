@@ -38,7 +38,7 @@ FIT_NEGATIVES = 4000
 FIT_NEGATIVE_POOL = 100_000
 FIT_NEGATIVES_EVERY = 25
 #: The surface check after a fit: the chamfer distance between points on each code's decoded zero level set
-#: (`evaluate.projected_points` with n = ``FIT_CHECK_POINTS``: up to half as many points, no meshing) and
+#: (`projected_points` with n = ``FIT_CHECK_POINTS``: up to half as many points, no meshing) and
 #: ``FIT_CHECK_POINTS`` samples of the garment.  L_dist at the fit's
 #: queries can fall while the decoded surface gets worse where queries are sparse (the hooded sleeveless jacket grew
 #: sleeves: encoder CD 78e-4, fitted 173e-4), so the fitted code is kept only when this check says it is closer.
@@ -94,11 +94,40 @@ def _predicted_surface(model, z, level: str, rng: np.random.Generator, device) -
     return pool[torch.topk(logits, FIT_NEGATIVES).indices.cpu().numpy()]
 
 
+def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None = None, band: float = 0.04,
+                     iters: int = 3) -> np.ndarray:
+    """Points ``(m, 3)`` (network units, m <= n) on the decoded zero level set of latent ``z`` (NDF projection).
+
+    ``8 n`` uniform queries in the cube (seeded), the ``n / 2`` with the smallest predicted UDF below ``band``
+    (1/16 of the cube: about the volume of a garment's clip band) are moved ``iters`` times by ``p <- p - udf(p) * normalize(grad udf(p))`` (the gradient points away from the
+    surface).  Empty when the UDF never comes below ``band``.
+    """
+    import torch
+
+    from .models import udf_and_grad
+
+    rng = np.random.default_rng(int(seed))
+    cand = rng.uniform(-1.0, 1.0, (8 * int(n), 3)).astype(np.float32)
+    f = space.udf_function(z, level)
+    with torch.no_grad():
+        u = np.concatenate([f(torch.from_numpy(c)).cpu().numpy() for c in np.array_split(cand, 8)])
+    order = np.argsort(u, kind="stable")[: max(1, int(n) // 2)]
+    p = torch.from_numpy(cand[order[u[order] < band]])
+    if len(p) == 0:
+        return np.zeros((0, 3))
+    zt = torch.as_tensor(np.asarray(z, dtype=np.float32).reshape(1, -1), device=space.device)
+    lvl = level or space.level
+    for _ in range(int(iters)):
+        _, ud, g = udf_and_grad(space.model, zt, p[None].to(space.device), lvl)
+        g = torch.nn.functional.normalize(g[0].detach(), dim=-1)
+        p = (p - ud[0].detach()[:, None] * g).detach()
+    return p.cpu().numpy().astype(np.float64)
+
+
 def surface_check(space, z, target_points: np.ndarray, level: str | None = None, seed: int = 0) -> float:
     """Chamfer distance (squared, network units) between code ``z``'s decoded zero level set, as projected points,
     and ``target_points`` ``(n, 3)``; infinite when the code decodes no surface."""
     from ..geometry.metrics import chamfer_points
-    from .evaluate import projected_points
 
     pts = projected_points(space, z, n=len(target_points), seed=seed, level=level)
     return chamfer_points(pts, target_points) if len(pts) else float("inf")
@@ -116,7 +145,8 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     """
     import torch
 
-    from ..data.udf import UDF_CLIP, sample_udf, unsigned_distance
+    from ..data.udf import UDF_CLIP, sample_udf
+    from ..geometry.udf import unsigned_distance
     from ..geometry.mesh import to_network_mesh
     from .losses import dist_loss
 

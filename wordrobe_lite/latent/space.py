@@ -9,7 +9,7 @@
 
 Decoding runs the network in eval mode (BatchNorm running statistics), one garment at a time, through
 `wordrobe_lite.meshing.extract_mesh` in the network cube ``[-1, 1]^3``; meshes come back in canonical
-metres (`wordrobe_lite.garments.frame.from_network`).  Encoding samples the point cloud the encoder saw in
+metres (`wordrobe_lite.geometry.frame.from_network`).  Encoding samples the point cloud the encoder saw in
 training (``config.n_points`` area-uniform surface points, seeded).
 
 The shipped default model (`LatentSpace.pretrained`, file ``wordrobe_lite/assets/latent_default.pt``: fp16

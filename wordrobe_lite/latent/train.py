@@ -118,7 +118,7 @@ class TrainSet:
         #: network-unit (vertices, faces) of each garment's target meshes, for the hard and mined negatives' exact UDF
         self.meshes = {t: [] for t in targets} if (config.hard_negatives or config.mined_negatives) else {}
         if self.meshes:
-            from ..garments.frame import to_network
+            from ..geometry.frame import to_network
 
             for e in self.entries:
                 for t in targets:
@@ -198,7 +198,8 @@ class TrainSet:
 
     def _exact_labels(self, target: str, i: int, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Garment ``i``'s exact UDF (clipped) and its gradient at ``pts``, float32: the labels of extra queries."""
-        from ..data.udf import UDF_CLIP, unsigned_distance
+        from ..data.udf import UDF_CLIP
+        from ..geometry.udf import unsigned_distance
 
         v, f = self.meshes[target][i]
         d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)

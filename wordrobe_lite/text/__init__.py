@@ -1,7 +1,7 @@
 """Text, sketches and images in one embedding space (notebook 03).
 
-* `embedder`: the protocol (`Embedder`: ``embed_text``, ``embed_image``, ``identity``), `check_identity`,
-  `load_embedder` ("minilm-lit", the embedded default, or "clip");
+* `embedder`: the protocol (`Embedder`: ``embed_text``, ``embed_image``, ``identity``), `check_identity`;
+* `factory`: `load_embedder` ("minilm-lit", the embedded default, or "clip");
 * `images`: reading and normalising user images (any size, transparent or white background);
 * `towers`: the locked MiniLM text tower and the small CNN image tower of "minilm-lit";
 * `minilm_lit`: the "minilm-lit" backend and its model files (the shipped ``assets/embedder_default.pt``);
@@ -21,5 +21,5 @@
 * `sketches`: the shipped hand-drawn-style sketches (``assets/sketches``), drawn by code.
 
 Nothing heavy is imported with the package; import the module you use, e.g.
-``from wordrobe_lite.text.embedder import load_embedder``.
+``from wordrobe_lite.text.factory import load_embedder``.
 """

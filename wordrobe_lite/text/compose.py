@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..garments.frame import NET_CENTER, NET_SCALE
+from ..geometry.frame import NET_CENTER, NET_SCALE
 
 #: Height band (metres) where layers are resolved: mid-thigh to just below the armpits of the T-pose body.
 BAND = (0.70, 1.32)

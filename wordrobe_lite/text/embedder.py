@@ -16,17 +16,13 @@ mapping) sees inputs from elsewhere.  An embedder may therefore hold one mean pe
 ``normalize(e - mean_of_its_modality)``, which puts both cones around the origin.  The shipped "minilm-lit" weights
 carry means measured on their training renders and captions; "clip" has none until `Embedder.set_means` is called.
 
-Backends (`load_embedder`):
-
-* ``"minilm-lit"`` (default, embedded, no downloads): `wordrobe_lite.text.minilm_lit.MiniLMLiT`;
-* ``"clip"``: `wordrobe_lite.text.clip.ClipEmbedder`, transformers' CLIP loaded offline.
+The backends (`wordrobe_lite.text.minilm_lit.MiniLMLiT`, `wordrobe_lite.text.clip.ClipEmbedder`) subclass
+`Embedder`; `wordrobe_lite.text.factory.load_embedder` picks one by name.
 """
 from __future__ import annotations
 
 import numpy as np
 
-#: Backend names `load_embedder` knows.
-BACKENDS = ("minilm-lit", "clip")
 #: The keys of an embedder identity.
 IDENTITY_KEYS = ("name", "version", "dim", "centred")
 
@@ -155,23 +151,3 @@ def check_identity(saved: dict, embedder_or_identity, what: str = "this model") 
         raise EmbedderMismatch(f"{what} was made with the embedder {{{fmt(saved)}}} but the embedder in use is "
                                f"{{{fmt(now)}}} (they differ in {', '.join(diff)}); load the embedder it was made "
                                "with, or retrain it with this one")
-
-
-def load_embedder(name: str = "minilm-lit", **kwargs) -> Embedder:
-    """An embedder backend by name (`BACKENDS`); keyword arguments go to its constructor.
-
-    * ``"minilm-lit"``: ``weights=`` a model file of `wordrobe_lite.text.lit.export_asset`, a training run folder,
-      or None for the shipped ``wordrobe_lite/assets/embedder_default.pt``; ``centred=`` (default True);
-    * ``"clip"``: ``model_dir=`` a CLIP folder (else ``$WORDROBE_CLIP_MODEL``, else the Hugging Face cache);
-      a missing model raises `wordrobe_lite.text.clip.ClipWeightsNotFound` saying how to get it.
-    """
-    key = str(name).strip().lower()
-    if key == "minilm-lit":
-        from .minilm_lit import MiniLMLiT
-
-        return MiniLMLiT.load(**kwargs)
-    if key == "clip":
-        from .clip import ClipEmbedder
-
-        return ClipEmbedder(**kwargs)
-    raise ValueError(f"unknown embedder {name!r}; choose one of {', '.join(BACKENDS)}")

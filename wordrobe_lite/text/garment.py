@@ -84,7 +84,8 @@ class Text2Garment:
         name (default: the one the mapping was trained with) and its ``embedder_weights``; ``latent`` a run folder,
         a model file or "pretrained" (default: what the mapping was trained against, when it still exists)."""
         from ..latent.space import LatentSpace
-        from .embedder import check_identity, load_embedder
+        from .embedder import check_identity
+        from .factory import load_embedder
         from .mapping import check_latent, load_mapping
 
         m = load_mapping(mapping)

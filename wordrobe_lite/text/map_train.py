@@ -234,7 +234,7 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
 def open_models(latent="pretrained", embedder: str = "minilm-lit", embedder_weights=None):
     """(LatentSpace, Embedder) by the names ``wordrobe train mapping`` takes."""
     from ..latent.space import LatentSpace
-    from .embedder import load_embedder
+    from .factory import load_embedder
 
     space = LatentSpace.pretrained() if latent in (None, "pretrained") else LatentSpace.load(latent)
     kwargs = {}

@@ -34,18 +34,17 @@ def _stats(xs) -> dict:
     return {"mean": float(a.mean()), "std": float(a.std()), "n": int(a.size)}
 
 
-def compare_methods(garments: dict, prompts=PROMPTS, embedder=None, methods=METHODS, n_views: int = 4,
+def compare_methods(garments: dict, prompts=PROMPTS, *, embedder, methods=METHODS, n_views: int = 4,
                     resolution: int = 512, view_size: int = 256, n_steps: int | None = None, seed: int = 0,
                     backend="procedural", progress: bool = False) -> dict:
     """Texture every garment with every prompt by each method and score it (module docstring).
 
-    ``garments``: ``{name: trimesh}``; ``embedder``: an `Embedder` (None: the embedded "minilm-lit");
+    ``garments``: ``{name: trimesh}``; ``embedder``: an `Embedder` with ``embed_text`` and ``embed_image`` (e.g.
+    ``wordrobe_lite.text.factory.load_embedder("minilm-lit")``);
     ``n_steps``: views of the multiview baseline (None: `TextureConfig.default().n_views`).  Returns
     ``{"rows": [one per garment, prompt and method], "summary": {method: {...}}, "time_ratio", "settings"}``.
     """
     from tqdm.auto import tqdm
-
-    from ..text.embedder import load_embedder
 
     prompts = list(prompts)
     if len(prompts) < 2:
@@ -55,7 +54,6 @@ def compare_methods(garments: dict, prompts=PROMPTS, embedder=None, methods=METH
     for m in methods:
         if m not in METHODS:
             raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
-    embedder = embedder or load_embedder("minilm-lit")
     cfg = dataclasses.replace(TextureConfig.default(), view_size=int(view_size),
                               **({} if n_steps is None else {"n_views": int(n_steps)}))
     rows = []
