@@ -119,7 +119,7 @@ def main(argv=None) -> int:
     from wordrobe_lite import fileio
     from wordrobe_lite.config import MappingConfig
     from wordrobe_lite.text.map_train import open_models, read_checkpoint, train_mapping
-    from wordrobe_lite.text.mapping import latent_identity
+    from wordrobe_lite.text.map_net import latent_identity
     from wordrobe_lite.text.pairs import build_pairs, default_pairs_dir
 
     base = MappingConfig.preset(args.preset)

@@ -14,9 +14,10 @@ import torch
 
 from wordrobe_lite.cli import main
 from wordrobe_lite.config import MappingConfig
-from wordrobe_lite.text import map_train, mapping, pairs as pairs_mod
+from wordrobe_lite.text import map_net, map_train, mapping, pairs as pairs_mod
 from wordrobe_lite.text.embedder import EmbedderMismatch
-from wordrobe_lite.text.mapping import LatentMismatch, MLPMap, export_asset, load_mapping
+from wordrobe_lite.text.map_net import LatentMismatch, MLPMap
+from wordrobe_lite.text.mapping import export_asset, load_mapping
 
 torch.set_num_threads(1)
 
@@ -244,7 +245,7 @@ def test_a_mapping_refuses_another_latent_model_or_embedder(small, models, tmp_p
     space, emb = models
     _, run, asset = small
     m = load_mapping(asset, embedder=emb, space=space)
-    assert asset.stat().st_size < 200_000 and m.latent == mapping.latent_identity(space)
+    assert asset.stat().st_size < 200_000 and m.latent == map_net.latent_identity(space)
     assert m.latent["source"] == "pretrained" and m.embedder == emb.identity()
     z = m(emb.embed_text(["a skirt"]))
     assert z.shape == (1, 32)
@@ -529,7 +530,7 @@ def test_the_shipped_mapping_belongs_to_the_shipped_latent_model_and_embedder(mo
     re-derived wordrobe_lite/assets/mapping_default.pt: users would otherwise get the refusal below."""
     space, emb = models
     if not mapping.DEFAULT_ASSET.is_file():
-        pytest.fail(f"{mapping.DEFAULT_ASSET} is missing: make it with `{mapping.SHIP_COMMAND}`")
+        pytest.fail(f"{mapping.DEFAULT_ASSET} is missing: make it with `{map_net.SHIP_COMMAND}`")
     m = load_mapping(None, embedder=emb, space=space)
     r = m.info["result"]
     assert m.config.supervision == "weak" and m.config.loss == "l1"

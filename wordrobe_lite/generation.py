@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from . import fileio
-from .texture.raster import render_textured  # noqa: F401  (the preview renderer; was defined here)
+from .texture.preview import render_textured
 
 #: Texture size (texels) of generated garments; `wordrobe texture` keeps its 1024 default.
 TEXTURE_RESOLUTION = 512

@@ -74,7 +74,7 @@ class Text2Garment:
     def __init__(self, mapping, embedder, space):
         self.mapping = mapping.check(embedder, space)
         self.embedder, self.space = embedder, space
-        from .mapping import latent_identity
+        from .map_net import latent_identity
 
         self.latent_id = latent_identity(space)
 
@@ -86,7 +86,8 @@ class Text2Garment:
         from ..latent.space import LatentSpace
         from .embedder import check_identity
         from .factory import load_embedder
-        from .mapping import check_latent, load_mapping
+        from .map_net import check_latent
+        from .mapping import load_mapping
 
         m = load_mapping(mapping)
         what = m.name

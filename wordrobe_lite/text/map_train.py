@@ -148,7 +148,7 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
     import torch
     from tqdm.auto import tqdm
 
-    from .mapping import build_network
+    from .map_net import build_network
 
     config = config or MappingConfig.default()
     out = Path(out)

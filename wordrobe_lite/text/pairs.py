@@ -356,7 +356,7 @@ def build_pairs(pairs_dir, config: MappingConfig, seed: int, embedder, space, da
     """All pairs (module docstring): renders built or reused, then embedded and encoded (or reused)."""
     from tqdm.auto import tqdm
 
-    from .mapping import latent_identity
+    from .map_net import latent_identity
 
     pairs_dir = Path(pairs_dir)
     renders = build_renders(pairs_dir, config, seed, data_dir, progress, generator, on_shard)

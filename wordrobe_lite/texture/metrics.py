@@ -138,12 +138,12 @@ def clip_score(embedder, mesh, texture: np.ndarray, prompt: str, n_views: int = 
     """Text-texture agreement as in ClipFace (Aneja et al., CVPR 2023), WordRobe's Table 2 protocol.
 
     ``mesh``: a UV-mapped trimesh (``mesh.visual.uv``), ``texture``: its (R, R, 3) uint8 texture.  Renders
-    ``n_views`` random views (`random_views`, lit, textured, on white: `raster.render_textured`), embeds them and the
+    ``n_views`` random views (`random_views`, lit, textured, on white: `preview.render_textured`), embeds them and the
     prompt with ``embedder`` (any `wordrobe_lite.text.embedder.Embedder`: the embedded MiniLM-LiT or real CLIP) and
     returns ``{"score": mean cosine, "per_view": [...], "views": [...]}`` (embeddings are unit vectors, so the cosine
     is their dot product).  ``size``: render size in pixels (default: the embedder's input size).
     """
-    from .raster import render_textured
+    from .preview import render_textured
 
     uv = getattr(getattr(mesh, "visual", None), "uv", None)
     if uv is None or len(uv) != len(mesh.vertices):
