@@ -14,11 +14,17 @@ from __future__ import annotations
 import io
 import json
 import os
+import shutil
 import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+import torch
+import trimesh
+from PIL import Image
+
+from .geometry.mesh import load_mesh
 
 #: Decimal places of OBJ vertex coordinates; `round_for_obj` rounds a mesh the same way before use.
 OBJ_DECIMALS = 6
@@ -50,8 +56,6 @@ def replace_dir(tmp: str | os.PathLike, out: str | os.PathLike) -> Path:
     A non-empty ``out`` is first moved aside and deleted only after the rename; if the rename fails it is put
     back, so ``out`` is never left half-written or lost.  An empty ``out`` folder is simply replaced.
     """
-    import shutil
-
     tmp, out = Path(tmp), Path(out)
     old = None
     try:
@@ -109,8 +113,6 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 def png_bytes(image) -> bytes:
     """PNG encoding of an (H, W), (H, W, 3) or (H, W, 4) uint8 array or PIL image (no timestamps)."""
-    from PIL import Image
-
     img = image if isinstance(image, Image.Image) else Image.fromarray(np.asarray(image, dtype=np.uint8))
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=False)
@@ -168,22 +170,16 @@ def read_obj(path: str | os.PathLike):
     An empty OBJ (a decode that found no surface) gives an empty mesh; anything else goes through
     `wordrobe_lite.geometry.mesh.load_mesh` (``merge_seams=False``).
     """
-    import trimesh
-
     path = Path(path)
     if path.is_file() and path.suffix.lower() == ".obj" and not any(
             line.startswith("f ") for line in path.read_text(encoding="ascii", errors="replace").splitlines()):
         return trimesh.Trimesh()
-    from .geometry.mesh import load_mesh
-
     return load_mesh(path, merge_seams=False)
 
 
 def read_run_checkpoint(path, fmt: str, version: int, what: str, train_command: str) -> dict:
     """Load a training run's ``checkpoint.pt`` (``path``: the run folder or the file), checking its ``format`` and
     ``version``; errors name ``what`` the run is (e.g. "mapping") and the ``train_command`` that makes one."""
-    import torch
-
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoint.pt"
@@ -203,10 +199,6 @@ def read_run_checkpoint(path, fmt: str, version: int, what: str, train_command: 
 def save_run(out, state: dict, plot=None) -> None:
     """Write a training run atomically: ``checkpoint.pt`` (``state``), ``metrics.jsonl`` (``state["history"]``, one
     JSON record a line) and, with ``plot(history, path)``, ``loss_curve.png``."""
-    import io
-
-    import torch
-
     out = Path(out)
     buf = io.BytesIO()
     torch.save(state, buf)

@@ -40,15 +40,29 @@ does): spinning OpenMP threads made the decode step 7x slower there (`wordrobe_l
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+import unicodedata
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
+import trimesh
+from PIL import Image, ImageDraw
+from tqdm.auto import tqdm
 
-from . import fileio
+from . import __version__, fileio
+from .config import TextureConfig
+from .fileio import json_bytes, npz_bytes, png_bytes
+from .geometry.mesh import clean, compact, face_areas
+from .geometry.topology import boundary_loops, face_components, n_components
+from .text.garment import Text2Garment, check_out as _check, check_prompt
+from .text.images import load_image, square_resize, to_rgb
+from .texture.export import mtl_text, obj_text
+from .texture.pipeline import resolve_generator, texture_mesh
 from .texture.preview import render_textured
 
 #: Texture size (texels) of generated garments; `wordrobe texture` keeps its 1024 default.
@@ -83,8 +97,6 @@ class Models:
 
     def identities(self) -> dict:
         """JSON-able identities of every model used (report.json's ``models``)."""
-        from . import __version__
-
         t2g = self.garment
         return {"embedder": t2g.embedder.identity(), "mapping": t2g.mapping.identity(),
                 "latent_model": dict(t2g.latent_id), "texture_generator": generator_identity(self.generator),
@@ -93,8 +105,6 @@ class Models:
 
 def generator_identity(gen) -> dict:
     """Name and settings of a texture generator (ControlNet: its weight folders and sampler settings)."""
-    from . import __version__
-
     name = str(getattr(gen, "name", type(gen).__name__))
     out = {"name": name}
     if name == "procedural":
@@ -121,9 +131,6 @@ def load_models(backend="procedural", embedder: str | None = None, mapping=None,
 
     The generator comes first: ControlNet without local weights fails in a moment (FileNotFoundError naming where
     it looked), before the text tower loads.  Nothing is downloaded."""
-    from .text.garment import Text2Garment
-    from .texture.pipeline import resolve_generator
-
     check_backend(backend)
     try:
         gen = resolve_generator(backend)
@@ -144,8 +151,6 @@ def _models_for(models, backend, embedder) -> Models:
         if not hasattr(models, "embed_prompt"):
             raise ValueError(f"models must be wordrobe_lite.generation.Models or a Text2Garment, got "
                              f"{type(models).__name__}")
-        from .texture.pipeline import resolve_generator
-
         gen = resolve_generator(backend)
         models = Models(models, gen, str(getattr(gen, "name", "custom")))
     elif hasattr(backend, "generate"):
@@ -179,8 +184,6 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
     """`Request` and the sketch picture (or None), or a ValueError / FileNotFoundError saying what is wrong.
 
     Cheap: nothing is loaded except the sketch image, so the CLI checks every input before the models."""
-    from .text.garment import check_prompt
-
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
         raise ValueError(f"the seed must be a non-negative integer, got {seed!r}")
     for name, val, (lo, hi) in (("resolution", resolution, RESOLUTION_RANGE),
@@ -196,8 +199,6 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
         raise ValueError("no prompt: give PROMPT, or both a texture prompt and a geometry prompt (or a sketch)")
     picture, sketch_path, sketch_name = None, None, None
     if sketch is not None:
-        from .text.images import load_image, to_rgb
-
         if isinstance(sketch, (str, os.PathLike)):
             picture, sketch_path, sketch_name = load_image(sketch), str(Path(sketch).resolve()), Path(sketch).name
         else:   # an (H, W, 3) array or a PIL image
@@ -216,11 +217,6 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
     """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
     ``min_share`` of the area dropped, quadric-decimated towards ``max_faces`` faces (None: not decimated)
     with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
-    import trimesh
-
-    from .geometry.mesh import clean, compact, face_areas
-    from .geometry.topology import face_components
-
     m = clean(mesh, height=1e-10)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
     info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
@@ -233,8 +229,6 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
     if not keep.all():
         v, f = compact(v, f[keep[comp]])
     if max_faces is not None and len(f) > int(max_faces):
-        import fast_simplification
-
         # Garland-Heckbert quadric collapses; preserve_border keeps the open garment boundaries untouched
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
                                             preserve_border=True)
@@ -246,8 +240,6 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
 
 def mesh_statistics(mesh) -> dict:
     """Faces, vertices, boundary loops (count and lengths, metres), area (m^2), components, watertight."""
-    from .geometry.topology import boundary_loops, n_components
-
     v = np.asarray(mesh.vertices, np.float64)
     loops = boundary_loops(mesh)
     lengths = [float(np.linalg.norm(v[lp] - v[np.roll(lp, -1)], axis=1).sum()) for lp in loops]
@@ -259,8 +251,6 @@ def mesh_statistics(mesh) -> dict:
 
 # ------------------------------------------------------------------------------------------------------ preview
 def _label(canvas, xy, text, fill=(0, 0, 0)):
-    from PIL import ImageDraw
-
     ImageDraw.Draw(canvas).text(xy, str(text).encode("ascii", "replace").decode(), fill=fill)
 
 
@@ -296,13 +286,9 @@ class Result:
 
     def preview(self, size: int = 256) -> np.ndarray:
         """preview.png: [sketch |] front | back | 3/4 under a one-line title."""
-        from PIL import Image
-
         panels = list(self.views(size))
         names = [n for n, _, _ in PREVIEW_VIEWS]
         if self.picture is not None:
-            from .text.images import square_resize
-
             panels.insert(0, square_resize(self.picture, size))
             names.insert(0, "sketch")
         strip = Image.fromarray(np.concatenate(panels, axis=1))
@@ -316,9 +302,6 @@ class Result:
 
     def files(self) -> dict:
         """{name: bytes} of every file except report.json, and the seconds it took (the "export" step)."""
-        from .fileio import npz_bytes, png_bytes
-        from .texture.export import mtl_text, obj_text
-
         t = time.perf_counter()
         m = self.mesh
         files = {"garment.obj": obj_text(m.vertices, m.faces, m.visual.uv).encode(),
@@ -339,8 +322,6 @@ class Result:
 
     def write(self, out, overwrite: bool = False) -> Path:
         """Write the garment's files (module docstring) into ``out`` all at once; returns ``out``."""
-        from .fileio import json_bytes
-
         files, export_s = self.files()
         files["report.json"] = json_bytes(self._finish_report(export_s))
         with Commit(out, overwrite) as tmp:
@@ -353,8 +334,6 @@ class Result:
 def check_out(out, overwrite: bool = False) -> Path:
     """``out`` as a Path, or an error naming why it cannot be written: a non-empty folder without
     ``overwrite`` (FileExistsError), a file in the way, or a parent that is not a writable folder (OSError)."""
-    from .text.garment import check_out as _check
-
     out = _check(out, overwrite)
     probe = out.parent if str(out.parent) else Path(".")
     while not probe.exists():
@@ -424,11 +403,6 @@ TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts",
 def texture_geometry(geometry, prompt: str, generator, resolution: int, seed: int = 0):
     """``(TextureResult, TextureConfig)``: the composite texture of a generated (decoded, cleaned) mesh, with the
     settings of `generate` (used by the studio too)."""
-    from dataclasses import replace
-
-    from .config import TextureConfig
-    from .texture.pipeline import texture_mesh
-
     # the composite needs no more pixels per view than the texture has texels (512: the generator's own size)
     cfg = replace(TextureConfig.default(), view_size=min(TextureConfig.default().view_size, resolution))
     tex = texture_mesh(geometry, prompt, backend=generator, method="composite", resolution=resolution, seed=seed,
@@ -450,8 +424,6 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     ``embedder`` must then agree with them); None loads the shipped ones.  ``simplify_faces`` None keeps the
     decoded mesh as it is.  Same inputs give the same result.
     """
-    from tqdm.auto import tqdm
-
     req, picture = check_request(prompt, geometry_prompt, texture_prompt, sketch, seed, resolution,
                                  texture_resolution)
     check_backend(backend)
@@ -506,8 +478,6 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
 # ------------------------------------------------------------------------------------------------------- batch
 def contact_sheet(results, size: int = 160, ncols: int | None = None, labels=None) -> np.ndarray:
     """A grid of front | 3/4 views, one cell per result, labelled with its number and title."""
-    from PIL import Image
-
     results = list(results)
     if not results:
         raise ValueError("a contact sheet needs at least one garment")
@@ -528,8 +498,6 @@ def contact_sheet(results, size: int = 160, ncols: int | None = None, labels=Non
 def read_prompts(path) -> list[str]:
     """The prompts of a text file, one per line (blank lines and lines starting with # are skipped), each
     checked; ValueError naming the line of a bad one."""
-    from .text.garment import check_prompt
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"--prompts {path} does not exist")
@@ -552,9 +520,6 @@ def read_prompts(path) -> list[str]:
 
 def slug(text: str, n: int = 40) -> str:
     """A file-name-safe short form of a prompt: lower-case ASCII letters and digits joined by '-'."""
-    import re
-    import unicodedata
-
     t = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode().lower()
     t = re.sub(r"[^a-z0-9]+", "-", t).strip("-")
     return t[:n].rstrip("-") or "garment"

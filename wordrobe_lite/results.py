@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .geometry.mesh import sample_surface
+
 #: Figures from public sources (../shared/DESIGN.md, §2): texture synthesis wall time, the paper's Table 2 setting.
 PAPER_FACTS = {
     "texture_seconds": {"composite": 22.0, "multiview": 300.0, "hardware": "RTX 4090, SD 1.5 + depth ControlNet"},
@@ -229,8 +231,6 @@ def overlay_points(ax, reference, reconstruction, n: int = 4000, view: str = "fr
                    title: str = ""):
     """Surface samples of ``reference`` (grey) and ``reconstruction`` (orange) of one garment, projected on the
     front (x, y) or side (z, y) plane: where orange strays from grey, the reconstruction is wrong."""
-    from .geometry.mesh import sample_surface
-
     ix = {"front": 0, "side": 2}[view]
     for mesh, colour, label in ((reference, "#718096", "input"), (reconstruction, "#dd6b20", "reconstruction")):
         if mesh is None or len(mesh.faces) == 0:

@@ -35,12 +35,23 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib.util
 import time
 from collections import OrderedDict
 from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
+
+from .config import fast_mode
+from .fileio import png_bytes
+from .generation import (
+    TEXTURE_REPORT_KEYS, Result, generate, load_models, mesh_statistics, prepare_geometry, slug, texture_geometry
+)
+from .latent.edit import interpolate
+from .text.edit import edit_latent
+from .text.garment import check_prompt
+from .texture.project import sample_bilinear
 
 #: Meshing resolution of the studio (cells along the cube side): about 2 cm voxels, a few seconds per decode.
 RESOLUTION = 96
@@ -65,8 +76,6 @@ USER_ERRORS = (ValueError, FileNotFoundError)
 @lru_cache(maxsize=2)
 def cached_models(backend: str = "procedural"):
     """`wordrobe_lite.generation.load_models` once per process and backend (loading takes 10-20 s)."""
-    from .generation import load_models
-
     return load_models(backend)
 
 
@@ -164,8 +173,6 @@ class Studio:
     def __init__(self, models=None, resolution: int | None = None, texture_resolution: int | None = None,
                  seed: int = 0, simplify_faces: int | None = SIMPLIFY_FACES, n_directions: int = N_DIRECTIONS,
                  progress=None):
-        from .config import fast_mode
-
         fast = fast_mode()
         self.models = models if models is not None else cached_models()
         self.resolution = int(resolution or (FAST_RESOLUTION if fast else RESOLUTION))
@@ -208,8 +215,6 @@ class Studio:
 
     def prompt_latent(self, prompt: str) -> tuple[np.ndarray, np.ndarray]:
         """``(z, psi)`` of a prompt: its text embedding and the mapped latent (cached per prompt)."""
-        from .text.garment import check_prompt
-
         prompt = check_prompt(prompt)
         if prompt not in self._latents:
             psi = self.t2g.embed_prompt(prompt)
@@ -220,8 +225,6 @@ class Studio:
                          studio: dict):
         """A `Result` of ``geometry`` textured with ``texture_prompt``; its report is the base's with what
         changed (title, texture prompt, mesh, texture, timings, the ``studio`` operation)."""
-        from .generation import TEXTURE_REPORT_KEYS, Result, mesh_statistics, texture_geometry
-
         self._step("texturing", 0.7)
         tex, cfg = texture_geometry(geometry, texture_prompt, self.models.generator, self.texture_resolution,
                                     self.seed)
@@ -264,8 +267,6 @@ class Studio:
 
     def _decode(self, z) -> tuple:
         """``(geometry, decoded, simplify info, timings)`` of latent ``z`` (MeshUDF, then `prepare_geometry`)."""
-        from .generation import prepare_geometry
-
         t = time.perf_counter()
         self._step("decoding the latent (MeshUDF)", 0.1)
         decoded = self.t2g.decode(z, self.resolution)
@@ -293,11 +294,7 @@ class Studio:
     # -- callbacks --------------------------------------------------------------------------------------------
     def generate(self, prompt: str, texture_prompt: str | None = None) -> bool:
         """A new garment from ``prompt`` (`generation.generate`); it becomes the base and the current garment."""
-        from .generation import generate
-
         def action():
-            from .text.garment import check_prompt
-
             text = check_prompt(prompt)
             self._step("generating: embed, map, decode, texture", 0.05)
             res = generate(text, seed=self.seed, resolution=self.resolution, models=self.models,
@@ -311,8 +308,6 @@ class Studio:
 
     def edit_latent(self, feature: str, k: int = 7, amount: float = 1.0, w: float = 0.5):
         """The `wordrobe_lite.text.edit.Edit` of the base garment by ``feature`` (no decoding)."""
-        from .text.edit import edit_latent
-
         base = self._need_base()
         if base.psi is None:
             raise ValueError("the base garment has no embedding to mix the feature prompt with")
@@ -333,8 +328,6 @@ class Studio:
 
     def interpolation_latent(self, prompt_b: str, alpha: float) -> np.ndarray:
         """The latent at ``alpha`` from the base garment's (0) to ``prompt_b``'s (1), no decoding."""
-        from .latent.edit import interpolate
-
         z_b, _ = self.prompt_latent(prompt_b)
         return interpolate(self._need_base().latent, z_b, float(alpha))
 
@@ -381,8 +374,6 @@ class Studio:
     def retexture(self, texture_prompt: str) -> bool:
         """The current geometry with a new texture prompt (no decoding: the shape stays vertex for vertex)."""
         def action():
-            from .text.garment import check_prompt
-
             cur = self.current
             if cur is None:
                 raise ValueError("no garment yet: type a prompt and press Generate first")
@@ -434,8 +425,6 @@ class Studio:
 
     def glb_filename(self) -> str:
         """A file name for the download link, from the current garment's prompt."""
-        from .generation import slug
-
         cur = self.current
         return f"{slug(cur.report.get('prompt') or cur.title) if cur is not None else 'garment'}.glb"
 
@@ -443,15 +432,11 @@ class Studio:
 # ------------------------------------------------------------------------------------------------------ viewers
 def available_viewers() -> list[str]:
     """The installed 3D viewers, best first (k3d shows the UV texture, plotly per-vertex colours)."""
-    import importlib.util
-
     return [v for v in VIEWERS if importlib.util.find_spec(v) is not None]
 
 
 def vertex_colours(mesh, texture) -> np.ndarray:
     """(V, 3) uint8: the texture sampled (bilinear) at each vertex's UV (what plotly's Mesh3d can show)."""
-    from .texture.project import sample_bilinear
-
     uv = np.asarray(mesh.visual.uv, np.float64)
     tex = np.asarray(texture, np.float32)
     r = tex.shape[0]
@@ -474,8 +459,6 @@ def k3d_viewer(result, plot=None, height: int = HEIGHT):
 
     k3d reads image row 0 at v = 0, the texture has it at v = 1 (OBJ and glTF convention), so v is flipped."""
     import k3d
-
-    from .fileio import png_bytes
 
     m = result.mesh
     uv = np.asarray(m.visual.uv, np.float32).copy()

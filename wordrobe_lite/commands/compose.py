@@ -6,13 +6,16 @@ folder, the settings) before any model is loaded, and writes its folder all at o
 """
 from __future__ import annotations
 
+import numpy as np
+
+from ..text.compose import compose_from_text, default_gap
+from ..text.garment import Text2Garment, check_out, check_prompt, write_outputs
 from . import HelpFormatter
+from .mapping import _threads, add_generation_arguments
 
 
 def add_parser(subparsers) -> None:
     """Register ``wordrobe compose``."""
-    from .mapping import add_generation_arguments
-
     p = subparsers.add_parser(
         "compose", help="two garments worn together from two prompts (inner layer under outer)",
         formatter_class=HelpFormatter,
@@ -33,10 +36,6 @@ def add_parser(subparsers) -> None:
 
 
 def _compose(args) -> int:
-    from ..text.compose import compose_from_text, default_gap
-    from ..text.garment import Text2Garment, check_out, check_prompt, write_outputs
-    from .mapping import _threads
-
     if args.resolution < 8:
         raise ValueError(f"--resolution must be at least 8, got {args.resolution}")
     if args.gap is not None and not 0 <= args.gap <= 0.1:
@@ -60,8 +59,6 @@ def _compose(args) -> int:
                         part_faces=mesh.metadata["part_faces"], layering=mesh.metadata["layering"])
     record.pop("latent")               # two garments: their latents are in "garments"
     title = f"{prompts[inner]} (inner, red) + {prompts[1 - inner]} (outer, blue)"
-    import numpy as np
-
     colours = np.array([(205, 90, 80), (80, 120, 205)])[mesh.metadata["part"]]
     out = write_outputs(args.out, mesh, record, title, overwrite=args.overwrite, face_colours=colours)
     pf = mesh.metadata["part_faces"]

@@ -2,8 +2,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
-from ..config import FRAME_PRESETS, POSE_MODES, PRESETS
+from ..config import FRAME_PRESETS, POSE_MODES, PRESETS, DataConfig
+from ..data.dataset import info, make_dataset, open_dataset
+from ..garments.frame import frame
+from ..garments.io import expand_inputs, import_garments
+from ..viz.render import gallery
 from . import HelpFormatter
 
 
@@ -80,16 +85,11 @@ def add_parser(subparsers) -> None:
 
 
 def _frame(args) -> int:
-    from ..garments.frame import frame
-
     print(json.dumps(frame(args.arm_angle).to_dict(), indent=2))
     return 0
 
 
 def _make(args) -> int:
-    from ..config import DataConfig
-    from ..data.dataset import info, make_dataset
-
     cfg = DataConfig.preset(args.preset)
     ds = make_dataset(args.out, args.per_category, args.seed, categories=args.categories, workers=args.workers,
                       config=cfg, arm_angle_deg=args.arm_angle, progress=not args.quiet, overwrite=args.overwrite)
@@ -100,11 +100,6 @@ def _make(args) -> int:
 
 
 def _import(args) -> int:
-    from ..config import DataConfig
-    from pathlib import Path
-
-    from ..garments.io import expand_inputs, import_garments
-
     wanted = {str(Path(p).resolve()) for p in expand_inputs(args.paths)}
     ds = import_garments(args.paths, args.out, frame=args.frame, units=args.units, category=args.category,
                          max_faces=args.max_faces, config=DataConfig.preset(args.preset), seed=args.seed,
@@ -145,16 +140,12 @@ def format_info(s: dict) -> str:
 
 
 def _info(args) -> int:
-    from ..data.dataset import info
-
     s = info(args.dir)
     print(json.dumps(s, indent=2, sort_keys=True) if args.json else format_info(s))
     return 0
 
 
 def _render(args) -> int:
-    from ..data.dataset import open_dataset
-
     ds = open_dataset(args.dir)
     if args.max < 1:
         raise ValueError(f"--max must be >= 1, got {args.max}")
@@ -170,8 +161,6 @@ def _render(args) -> int:
         for lst in by_cat.values():
             if lst and len(picked) < args.max:
                 picked.append(lst.pop(0))
-    from ..viz.render import gallery
-
     items = [(e["id"], ds.mesh(e, coarse=args.coarse)) for e in picked]
     views = [_view(v) for v in args.views]
     out = gallery(items, args.out, views=tuple(views), size=args.size)

@@ -4,7 +4,20 @@ They join the ``train`` and ``evaluate`` groups (`train.train_subparsers`, `eval
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import torch
+
 from ..config import EmbedderConfig
+from ..paths import cache_dir
+from ..text.lit import build_pool, data_settings, read_checkpoint, train_embedder
+from ..text.minilm_lit import MiniLMLiT
+from ..text.retrieval import evaluate_embedder, results_markdown, write_results
 from .evaluate import evaluate_subparsers
 from .train import train_subparsers
 
@@ -49,20 +62,14 @@ def add_parser(subparsers) -> None:
 
 def _threads(n) -> None:
     if n:
-        import torch
-
         torch.set_num_threads(int(n))
 
 
 def _train_embedder(args) -> int:
-    import dataclasses
-
     config = EmbedderConfig.preset(args.preset)
     if args.steps is not None:
         config = dataclasses.replace(config, steps=args.steps)
     _threads(args.threads)
-    from ..text.lit import read_checkpoint, train_embedder
-
     path = train_embedder(args.out, config, seed=args.seed, resume=args.resume, progress=not args.no_progress,
                           data_dir=args.data)
     ckpt = read_checkpoint(path)
@@ -73,17 +80,7 @@ def _train_embedder(args) -> int:
 
 
 def _evaluate_embedder(args) -> int:
-    import hashlib
-    import json
-    import shlex
-    import sys
-    from pathlib import Path
-
     _threads(args.threads)
-    from ..paths import cache_dir
-    from ..text.lit import build_pool, data_settings
-    from ..text.minilm_lit import MiniLMLiT
-
     for flag, suffix in ((args.json, ".json"), (args.md, ".md")):
         if flag is not None and Path(flag).suffix.lower() != suffix:
             raise ValueError(f"--{suffix[1:]} must name a {suffix} file, got {flag}")
@@ -97,8 +94,6 @@ def _evaluate_embedder(args) -> int:
             key = hashlib.sha256(json.dumps(data_settings(config, seed), sort_keys=True).encode()).hexdigest()[:10]
             data = cache_dir("embedder_data", key)
     pool = build_pool(data, config, seed, "eval", progress=not args.no_progress)
-    from ..text.retrieval import evaluate_embedder, results_markdown, write_results
-
     res = evaluate_embedder(emb, pool)
     command = "wordrobe " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else None
     write_results(res, args.json, args.md, title="Embedder retrieval (held-out garments)", command=command)

@@ -4,6 +4,11 @@ Like ``train``, a group that other evaluations can join (`evaluate_subparsers`).
 """
 from __future__ import annotations
 
+from pathlib import Path
+
+import torch
+
+from ..latent.evaluate import evaluate_latent, write_result
 from . import group_subparsers
 
 
@@ -46,14 +51,8 @@ def add_parser(subparsers) -> None:
 
 
 def _evaluate_latent(args) -> int:
-    from pathlib import Path
-
     if args.threads:
-        import torch
-
         torch.set_num_threads(args.threads)
-    from ..latent.evaluate import evaluate_latent, write_result
-
     if args.json is not None and Path(args.json).suffix.lower() != ".json":
         raise ValueError(f"--json must name a .json file, got {args.json}")
     res = evaluate_latent(args.model, args.data, split=args.split, resolution=args.resolution, n_pairs=args.pairs,

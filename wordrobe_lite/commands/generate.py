@@ -12,7 +12,14 @@ tests and scripts.
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+import torch
+from tqdm.auto import tqdm
+
+from .. import generation as G
+from ..fileio import json_bytes, png_bytes
 
 EMBEDDERS = ("minilm-lit", "clip")
 # the same as wordrobe_lite.generation's (tests check it), repeated so that `wordrobe --help` imports no numpy
@@ -61,8 +68,6 @@ def _threads(n) -> None:
     if n is not None:
         if n < 1:
             raise ValueError(f"--threads must be at least 1, got {n}")
-        import torch
-
         torch.set_num_threads(int(n))
 
 
@@ -71,16 +76,12 @@ def passive_openmp() -> None:
     torch starts its thread pool.  On 2 cores shared with other jobs, spinning threads made the decode of one
     garment (MeshUDF at 128 cells, 2 torch threads) take 142 s wall and 26 s CPU; passive: 20 s wall, 3.6 s CPU
     (1 thread: 15 s wall, 3.1 s CPU)."""
-    import os
-
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``wordrobe generate`` (module docstring)."""
     passive_openmp()
-    from .. import generation as G
-
     if args.prompts is not None:
         return _run_batch(args)
     if args.threads is not None and args.threads < 1:
@@ -105,11 +106,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_batch(args) -> int:
-    from tqdm.auto import tqdm
-
-    from .. import generation as G
-    from ..fileio import json_bytes, png_bytes
-
     if args.prompt is not None:
         raise ValueError("give either PROMPT or --prompts FILE, not both")
     if args.threads is not None and args.threads < 1:

@@ -4,7 +4,17 @@ Training and evaluation are the groups of `wordrobe_lite.commands.train` and `wo
 """
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
 from ..config import FRAME_PRESETS, POSE_MODES
+from ..fileio import write_npz, write_obj
+from ..garments.io import from_canonical, prepare_mesh
+from ..latent.edit import interpolation_path
+from ..latent.fit import FIT_STEPS, fit_and_decode, fit_code
+from ..latent.space import LatentSpace
+from ..viz.render import gallery
 
 
 def add_parser(subparsers) -> None:
@@ -23,8 +33,6 @@ def add_parser(subparsers) -> None:
         q.add_argument("--no-preview", action="store_true", help="do not render the preview PNG")
 
     def refine_option(q):
-        from ..latent.fit import FIT_STEPS
-
         q.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
                        help=f"fit the encoder's code to each input by this many steps of gradient descent through "
                             f"the frozen decoders before decoding (default {FIT_STEPS}: about 4-5 s per garment on 2 "
@@ -76,16 +84,12 @@ def add_parser(subparsers) -> None:
 
 
 def _space(args):
-    from ..latent.space import LatentSpace
-
     space = LatentSpace.pretrained() if args.model is None else LatentSpace.load(args.model)
     space.bf16 = bool(getattr(args, "bf16", False))
     return space
 
 
 def _load_mesh(path, args, with_report: bool = False):
-    from ..garments.io import prepare_mesh
-
     mesh, _, report = prepare_mesh(path, frame=args.frame, units=args.units, category=args.category, pose=args.pose)
     if report.get("arm_angle_deg"):
         print(f"{path}: sleeves {report['arm_angle_deg']:.0f} deg below horizontal (an A-pose): raised to the T-pose "
@@ -106,8 +110,6 @@ def _nonempty(mesh, path, args):
 
 def _write_decoded(space, z, path, args):
     """Decode ``z`` and write it as OBJ in canonical metres; returns the mesh."""
-    from ..fileio import write_obj
-
     mesh = _decode(space, z, path, args)
     write_obj(path, mesh, header=f"wordrobe_lite decoded garment, canonical metres (model {args.model or 'pretrained'})")
     print(f"wrote {path} ({len(mesh.faces)} faces)")
@@ -118,16 +120,10 @@ def _preview(items, path, args) -> None:
     """A labelled front/side picture of ``(label, mesh in canonical metres)`` items (skipped by --no-preview)."""
     if args.no_preview:
         return
-    from ..viz.render import gallery
-
     print(f"wrote {gallery(items, path, size=192, ncols=min(len(items), 6))}")
 
 
 def _write_latents(folder, z) -> None:
-    import numpy as np
-
-    from ..fileio import write_npz
-
     write_npz(folder / "latents.npz", {"latents": np.asarray(z, dtype=np.float32)})
 
 
@@ -137,8 +133,6 @@ def _code(space, mesh, args, name: str = ""):
         raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     if not args.refine:
         return space.encode(mesh, seed=args.seed)
-    from ..latent.fit import fit_code
-
     z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
     _print_check(check, name)
     return z
@@ -152,16 +146,12 @@ def _print_check(check, name: str = "", start: str = "encoder's"):
 
 
 def _reconstruct(args) -> int:
-    from pathlib import Path
-
     out = Path(args.out)
     if out.suffix.lower() != ".obj":
         raise ValueError(f"--out must name an .obj file, got {out}")
     space = _space(args)
     mesh, report = _load_mesh(args.mesh, args, with_report=True)
     if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
-        from ..latent.fit import fit_and_decode
-
         fitted = fit_and_decode(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
                                 level=args.level, progress=True)
         for k, r in enumerate(fitted.rounds):
@@ -172,9 +162,6 @@ def _reconstruct(args) -> int:
         rec = _nonempty(fitted.mesh, out, args)
     else:
         rec = _decode(space, _code(space, mesh, args), out, args)
-    from ..fileio import write_obj
-    from ..garments.io import from_canonical
-
     # written in the input's own frame and units, so that it overlays the input mesh
     back = rec.copy()
     back.vertices = from_canonical(rec.vertices, report)
@@ -187,8 +174,6 @@ def _reconstruct(args) -> int:
 
 
 def _sample(args) -> int:
-    from pathlib import Path
-
     space = _space(args)
     zs = space.sample(args.n, seed=args.seed, temperature=args.temperature)
     out = Path(args.out)
@@ -199,10 +184,6 @@ def _sample(args) -> int:
 
 
 def _interpolate(args) -> int:
-    from pathlib import Path
-
-    from ..latent.edit import interpolation_path
-
     space = _space(args)
     za = _code(space, _load_mesh(args.a, args), args, Path(args.a).name)
     zb = _code(space, _load_mesh(args.b, args), args, Path(args.b).name)

@@ -8,7 +8,19 @@ at once (`wordrobe_lite.text.garment.write_outputs`).
 """
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
+import torch
+
 from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, POSE_MODES, MappingConfig
+from ..garments.io import prepare_mesh
+from ..latent.fit import FIT_STEPS, fit_code
+from ..text.edit import check_settings, edit_latent, garment_embedding
+from ..text.garment import Text2Garment, check_out, check_prompt, read_latent, shaded_view, write_outputs
+from ..text.images import load_image
+from ..text.map_train import read_checkpoint, train_from_models
+from ..text.mapping import export_asset
 from .train import train_subparsers
 
 EMBEDDERS = ("minilm-lit", "clip")
@@ -104,8 +116,6 @@ def add_parser(subparsers) -> None:
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
     e.add_argument("--pose", choices=POSE_MODES, default="auto",
                    help="mesh input: auto raises the sleeves of an A-pose top to the T-pose, keep leaves them")
-    from ..latent.fit import FIT_STEPS
-
     e.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
                    help=f"mesh input: fit the encoder's code to the mesh by this many steps first (default {FIT_STEPS}, "
                         "as `wordrobe reconstruct`; 0 = the encoder alone)")
@@ -114,11 +124,6 @@ def add_parser(subparsers) -> None:
 
 
 def _edit(args) -> int:
-    from pathlib import Path
-
-    from ..text.edit import check_settings, edit_latent, garment_embedding
-    from ..text.garment import Text2Garment, check_out, check_prompt, read_latent, shaded_view, write_outputs
-
     if args.resolution < 8:
         raise ValueError(f"--resolution must be at least 8, got {args.resolution}")
     check_out(args.out, args.overwrite)
@@ -131,8 +136,6 @@ def _edit(args) -> int:
     saved = read_latent(src) if is_latent else None      # unreadable inputs fail before any model loads
     mesh_in = None
     if not is_latent:
-        from ..garments.io import prepare_mesh
-
         mesh_in, _, _ = prepare_mesh(src, frame=args.frame, units=args.units, pose=args.pose)
         if args.refine < 0:
             raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
@@ -147,8 +150,6 @@ def _edit(args) -> int:
         if psi is None:  # a latent without its embedding: embed renders of its decoded garment
             psi = garment_embedding(t2g.embedder, base, t2g.mapping.config.image_size, seed=args.seed)
     else:
-        from ..latent.fit import fit_code
-
         z = fit_code(t2g.space, mesh_in, steps=args.refine, seed=args.seed, progress=True).code
         psi = garment_embedding(t2g.embedder, mesh_in, t2g.mapping.config.image_size, seed=args.seed)
         base = mesh_in
@@ -166,21 +167,15 @@ def _edit(args) -> int:
 
 def _threads(n) -> None:
     if n:
-        import torch
-
         torch.set_num_threads(int(n))
 
 
 def _train_mapping(args) -> int:
-    import dataclasses
-
     config = MappingConfig.preset(args.preset)
     changes = {k: v for k, v in (("loss", args.loss), ("supervision", args.supervision), ("steps", args.steps),
                                  ("texture_backend", args.texture)) if v is not None}
     config = dataclasses.replace(config, **changes)
     _threads(args.threads)
-    from ..text.map_train import read_checkpoint, train_from_models
-
     path = train_from_models(args.out, latent=args.latent, embedder=args.embedder,
                              embedder_weights=args.embedder_weights, config=config, seed=args.seed,
                              data_dir=args.data, pairs_dir=args.pairs, resume=args.resume,
@@ -190,15 +185,11 @@ def _train_mapping(args) -> int:
           f"held-out MSE {r['mse_image']:.4f} on renders, {r['mse_text']:.4f} on captions, "
           f"{r['mse_const']:.4f} for the mean latent; {path}")
     if args.export:
-        from ..text.mapping import export_asset
-
         print(f"wrote {export_asset(path, args.export)}")
     return 0
 
 
 def _generate(args, kind: str) -> int:
-    from ..text.garment import Text2Garment, check_out, check_prompt, write_outputs
-
     if args.resolution < 8:
         raise ValueError(f"--resolution must be at least 8, got {args.resolution}")
     check_out(args.out, args.overwrite)
@@ -206,8 +197,6 @@ def _generate(args, kind: str) -> int:
         prompt = check_prompt(args.prompt)
         picture = None
     else:
-        from ..text.images import load_image
-
         picture = load_image(args.image)                # unreadable / 1x1 / 16k x 16k refused here
     _threads(args.threads)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
@@ -217,8 +206,6 @@ def _generate(args, kind: str) -> int:
         record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution))
         title = prompt
     else:
-        from pathlib import Path
-
         psi = t2g.embed_picture(picture)
         z = t2g.mapping(psi[None])[0]
         record = t2g.record(z, kind="image2garment", image=str(Path(args.image).resolve()),

@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..texture.export import export_result, load_mesh
+from ..texture.pipeline import texture_mesh
+
 
 def add_parser(subparsers) -> None:
     """Register the ``texture`` subcommand on the top-level parser."""
@@ -27,9 +30,6 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler: load, texture, export, print a one-line summary."""
-    from ..texture.export import export_result, load_mesh
-    from ..texture.pipeline import texture_mesh
-
     mesh = load_mesh(args.mesh)
     result = texture_mesh(mesh, args.prompt, backend=args.backend, method=args.method,
                           resolution=args.resolution, seed=args.seed, progress=not args.quiet)

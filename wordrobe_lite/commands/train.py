@@ -5,7 +5,16 @@
 """
 from __future__ import annotations
 
+import dataclasses
+import os
+from pathlib import Path
+
+import torch
+
 from ..config import CycleConfig, LatentConfig
+from ..latent.checkpoint import CHECKPOINT
+from ..latent.cycle import CHECKPOINT as CYCLE_CHECKPOINT, refine_encoder
+from ..latent.train import train_latent
 from . import group_subparsers
 
 
@@ -76,9 +85,6 @@ def add_parser(subparsers) -> None:
 
 
 def _train_cycle(args) -> int:
-    import dataclasses
-    from pathlib import Path
-
     config = CycleConfig.preset(args.preset)
     if args.steps is not None:
         config = dataclasses.replace(config, steps=args.steps)
@@ -93,12 +99,8 @@ def _train_cycle(args) -> int:
     if args.contrast is not None:
         config = dataclasses.replace(config, contrast=args.contrast)
     if args.threads:
-        import torch
-
         torch.set_num_threads(args.threads)
-    from ..latent.cycle import CHECKPOINT, refine_encoder
-
-    if (Path(args.out) / CHECKPOINT).is_file() and not args.resume:
+    if (Path(args.out) / CYCLE_CHECKPOINT).is_file() and not args.resume:
         raise ValueError(f"{args.out} already holds a cycle run; pass --resume to continue it, or another --out")
     path = refine_encoder(args.model, args.data, args.out, config, seed=args.seed, resume=True,
                           progress=not args.no_progress)
@@ -107,8 +109,6 @@ def _train_cycle(args) -> int:
 
 
 def _train_latent(args) -> int:
-    import dataclasses
-
     config = LatentConfig.preset(args.preset)
     changes = {}
     if args.epochs is not None:
@@ -125,16 +125,9 @@ def _train_latent(args) -> int:
         changes["bf16"] = True
     config = dataclasses.replace(config, **changes)
     if args.threads:
-        import torch
-
         torch.set_num_threads(args.threads)
-    from ..latent.checkpoint import CHECKPOINT
-    from ..latent.train import train_latent
-
     train_latent(args.data, args.out, config, stage=args.stage, resume=args.resume, seed=args.seed,
                  progress=not args.no_progress, device=args.device)
-    import os
-
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"latent space trained: {args.out}/{CHECKPOINT}")
     return 0

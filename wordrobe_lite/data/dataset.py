@@ -28,15 +28,23 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import multiprocessing
 import os
 import shutil
 import uuid
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+import trimesh
+from tqdm.auto import tqdm
 
-from .. import fileio
+from .. import __version__, fileio, garments
 from ..config import DataConfig
+from ..garments.frame import frame
+from ..garments.generator import generate_twin
+from ..garments.params import part_pairs
+from .udf import coarse_mesh, ground_truth
 
 FORMAT = "wordrobe_lite.dataset"
 VERSION = 1
@@ -98,8 +106,6 @@ def _jsonable(x):
 
 
 def _package_version() -> str:
-    from .. import __version__
-
     return __version__
 
 
@@ -138,10 +144,6 @@ def write_garment(root: Path, entry: dict, mesh, config: DataConfig, rng: np.ran
     either exists complete or not at all.  Returns the entry with ``n_faces``, ``n_vertices`` and
     ``n_coarse_faces`` filled in.  Used by `make_dataset` and `garments.io.import_garments`.
     """
-    import trimesh
-
-    from .udf import coarse_mesh, ground_truth
-
     fine = trimesh.Trimesh(fileio.round_for_obj(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64),
                            process=False)
     fine.remove_unreferenced_vertices()  # an OBJ reader drops them anyway: keep file and arrays identical
@@ -172,8 +174,6 @@ def write_garment(root: Path, entry: dict, mesh, config: DataConfig, rng: np.ran
 
 def _build_job(job: dict) -> dict:
     """Generate and write one procedural garment (runs in a worker process)."""
-    from .. import garments
-
     g = garments.generate(job["category"], job["seed"], arm_angle_deg=job["arm_angle_deg"])
     entry = {k: job[k] for k in ("id", "category", "group", "split", "seed", "path", "index",
                                  "arm_angle_deg", "dataset_seed", "config_digest")}
@@ -183,8 +183,6 @@ def _build_job(job: dict) -> dict:
 
 def _run_jobs(jobs: list[dict], fn, desc: str, workers: int, progress: bool) -> dict:
     """Run ``fn(job)`` for every job (in ``workers`` spawned processes when > 1); ``{entry id: entry}``."""
-    from tqdm.auto import tqdm
-
     out: dict = {}
     if not jobs:
         return out
@@ -196,9 +194,6 @@ def _run_jobs(jobs: list[dict], fn, desc: str, workers: int, progress: bool) -> 
                 out[e["id"]] = e
                 bar.update()
         else:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
             # spawn: safe even when the caller has torch/OpenMP threads running (fork would copy them)
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
@@ -248,8 +243,6 @@ def _prepare_out(root: Path, overwrite: bool) -> None:
 
 def write_index(root: Path, seed: int, config: dict, entries: list[dict], extra: dict | None = None) -> Path:
     """Write ``root/index.json`` atomically (garments in the given order)."""
-    from ..garments.frame import frame
-
     index = {"format": FORMAT, "version": VERSION, "package_version": _package_version(), "seed": int(seed),
              "config": config, "frame": frame().to_dict(), "garments": entries}
     index.update(extra or {})
@@ -262,8 +255,6 @@ def resolve_categories(categories=None) -> list[str]:
 
     ``None`` is all 19.  Unknown names raise ValueError listing the valid ones.
     """
-    from .. import garments
-
     all_cats = list(garments.CATEGORIES)
     if categories is None:
         return all_cats
@@ -288,8 +279,6 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
     skips complete garments; a folder built with another seed/config raises ValueError unless
     ``overwrite=True`` (which deletes it first).  Introduced in notebook 00.
     """
-    from .. import garments
-
     root = Path(out)
     per_category = int(per_category)
     if per_category < 1:
@@ -298,8 +287,6 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     workers = max(1, int(workers))
-    from ..garments.frame import frame
-
     frame(arm_angle_deg)  # validates the angle
     cfg = config_dict(config, per_category=per_category)
     digest = _digest(cfg, arm_angle_deg)
@@ -353,8 +340,6 @@ def make_dataset(out, per_category: int, seed: int, categories=None, workers: in
 
 def _twin_job(job: dict) -> dict:
     """Generate and write one part twin (runs in a worker process)."""
-    from ..garments.generator import generate_twin
-
     g = generate_twin(job["twin_of_category"], job["seed"], job["category"])
     entry = {k: job[k] for k in ("id", "category", "group", "split", "seed", "path", "index", "arm_angle_deg",
                                  "dataset_seed", "config_digest", "twin_of")}
@@ -372,9 +357,6 @@ def make_twins(data, out, ids=None, workers: int | None = None, progress: bool =
     ground truth of ``data``'s config.  Twins stay within the seen categories.  Entries: ``source "twin"``,
     ``twin_of`` (the garment's id), ``split "train"``.  Used by the cycle stage (``CycleConfig.twins``).
     """
-    from .. import garments
-    from ..garments.params import part_pairs
-
     src = open_dataset(data)
     root = Path(out)
     partner = {}

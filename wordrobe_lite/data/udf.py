@@ -13,7 +13,9 @@ gradient from `wordrobe_lite.geometry.udf`.
 """
 from __future__ import annotations
 
+import fast_simplification
 import numpy as np
+import trimesh
 
 from ..geometry.mesh import check_mesh, sample_surface, to_network_mesh
 from ..geometry.udf import unsigned_distance
@@ -66,16 +68,12 @@ def coarse_mesh(mesh, target_faces: int, iterations: int = 10, method: str = "ta
     already has at most ``target_faces`` faces only the smoothing is applied.  Returns a new mesh.
     Introduced in notebook 00.
     """
-    import trimesh
-
     v, f = check_mesh(mesh, purpose="a coarse mesh")
     if target_faces < 4:
         raise ValueError(f"target_faces must be >= 4, got {target_faces}")
     if method not in ("taubin", "laplacian"):
         raise ValueError(f"method must be 'taubin' or 'laplacian', got {method!r}")
     if len(f) > target_faces:
-        import fast_simplification
-
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(target_faces))
     out = trimesh.Trimesh(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64), process=False)
     out.remove_unreferenced_vertices()

@@ -16,6 +16,8 @@ distance *estimate* in metres (exact on the capsules away from blends) - negativ
 from __future__ import annotations
 
 import numpy as np
+import trimesh
+from skimage.measure import marching_cubes
 
 from . import fields
 from .frame import Frame, frame
@@ -103,9 +105,6 @@ def body_bounds(fr: Frame | None = None, pad: float = 0.03) -> np.ndarray:
 
 def body_mesh(fr: Frame | None = None, voxel: float = 0.012):
     """A closed triangle mesh of the body proxy (marching cubes of `body_sdf`), canonical metres."""
-    import trimesh
-    from skimage.measure import marching_cubes
-
     fr = _frame(fr)
     lo, hi = body_bounds(fr)
     axes = [np.arange(lo[i], hi[i] + voxel, voxel) for i in range(3)]

@@ -21,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
+from skimage.measure import marching_cubes
 
 from . import builder
 from ..geometry import topology
@@ -91,8 +93,6 @@ def sample_grid(fn, lo: np.ndarray, hi: np.ndarray, voxel: float, levels: int = 
 
 def _extract(design: builder.Design, voxel: float):
     """Marching cubes of the design's field on its box, then cut the openings; returns (vertices, faces)."""
-    from skimage.measure import marching_cubes
-
     lo = design.lo
     vol = sample_grid(design.field, lo, design.hi, voxel, levels=2 if voxel < 0.02 else 1)
     eps = 0.05 * voxel
@@ -153,8 +153,6 @@ def generate_twin(category: str, seed: int, target: str, arm_angle_deg: float = 
 
 def _garment(category: str, seed: int, P: dict, fr, rng: np.random.Generator, arm_angle_deg: float) -> Garment:
     """Build, mesh and caption one design (`generate` steps 2-5)."""
-    import trimesh
-
     design = builder.build(category, P, fr, rng)
     v0, f0 = _extract(design, COARSE_VOXEL)
     voxel = float(np.clip(COARSE_VOXEL * np.sqrt(max(len(f0), 1) / TARGET_FACES), MIN_VOXEL, MAX_VOXEL))

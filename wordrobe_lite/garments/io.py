@@ -44,10 +44,17 @@ import json
 import re
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
+import trimesh
+from tqdm.auto import tqdm
 
-from ..config import FRAME_PRESETS, POSE_MODES
-from ..geometry.mesh import MESH_SUFFIXES
+from .. import garments
+from ..config import FRAME_PRESETS, POSE_MODES, DataConfig
+from ..data import dataset as D
+from ..geometry.mesh import MESH_SUFFIXES, load_mesh
+from .frame import frame as canonical_frame
+from .pose import MIN_ANGLE_DEG, estimate_arm_angle, lower_arms, raise_arms
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
@@ -96,8 +103,6 @@ def guess_category(name: str) -> str:
 
 
 def _known_categories() -> list[str]:
-    from .. import garments
-
     cats = getattr(garments, "CATEGORIES", None)
     if cats is None:  # generator not importable: the 19 names of DESIGN.md section 2
         cats = sorted({c for _, c in _KEYWORDS} | {"wb_pants_straight", "wb_dress_sleeveless",
@@ -119,8 +124,6 @@ def load_mesh_file(path):
     unreadable or empty file, a point cloud (no faces) or non-finite vertices.  Degenerate and duplicate faces and
     unreferenced vertices are removed.
     """
-    from ..geometry.mesh import load_mesh
-
     return load_mesh(path, merge_seams=True)
 
 
@@ -147,8 +150,6 @@ def from_canonical(vertices, report: dict) -> np.ndarray:
     """
     v = np.asarray(vertices, dtype=np.float64)
     if report.get("arm_angle_deg"):  # the arms were raised to the T-pose: lower them again
-        from .pose import lower_arms
-
         v = lower_arms(v, float(report["arm_angle_deg"]))
     return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
 
@@ -162,8 +163,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     of the bounding-box rule (bottoms: waist; others: neck).  ``pose``: "auto" raises an A-pose top's arms to
     the T-pose, "keep" leaves them (module docstring).
     """
-    from .frame import frame as canonical_frame
-
     if frame not in FRAMES:
         raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
     if pose not in POSES:
@@ -200,8 +199,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     aligned.vertices = v
     angle, pose_how = None, "kept as given (pose='keep')"
     if pose == "auto":
-        from .pose import MIN_ANGLE_DEG, estimate_arm_angle, raise_arms
-
         angle = None if is_bottom(cat) else estimate_arm_angle(aligned, fr)
         if angle is None or angle < MIN_ANGLE_DEG:
             pose_how = ("a bottom: no arms" if is_bottom(cat) else "no sleeves found" if angle is None else
@@ -228,9 +225,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
 
 def decimate(mesh, max_faces: int):
     """``mesh`` itself when it has at most ``max_faces`` faces, else a quadric-decimated copy."""
-    import fast_simplification
-    import trimesh
-
     if len(mesh.faces) <= max_faces:
         return mesh
     v, f = fast_simplification.simplify(np.asarray(mesh.vertices, dtype=np.float64),
@@ -335,11 +329,6 @@ def import_garments(paths, out, frame: str = "auto", units: str = "auto", catego
     "unseen"/"test"); ids are the file names, made unique.  Importing into an existing dataset requires the
     same ``config``.  Returns the opened `wordrobe_lite.data.dataset.Dataset`.  Introduced in notebook 00.
     """
-    from tqdm.auto import tqdm
-
-    from ..data import dataset as D
-    from ..config import DataConfig
-
     config = config or DataConfig()
     if group not in ("seen", "unseen") or split not in ("train", "test"):
         raise ValueError(f"group must be seen|unseen and split train|test, got {group!r}/{split!r}")

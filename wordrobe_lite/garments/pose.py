@@ -27,6 +27,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.mesh import face_areas
+from ..geometry.topology import boundary_loops
+from .body import body_sdf
+from .fields import tapered_capsule
+from .frame import frame
+
 #: Garments whose sleeves are within this many degrees of horizontal are left as they are.
 MIN_ANGLE_DEG = 5.0
 #: Softness (m) of the arm weight: the weight goes from 0.12 to 0.88 over 2 x this difference of distances.
@@ -46,16 +52,12 @@ PLATEAU = 0.97
 
 def _vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """A third of the area of each face, gathered on its vertices (N,)."""
-    from ..geometry.mesh import face_areas
-
     out = np.zeros(len(vertices))
     np.add.at(out, faces.reshape(-1), np.repeat(face_areas(vertices, faces) / 3.0, 3))
     return out
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    from .fields import tapered_capsule
-
     return tapered_capsule(p, a, b, 0.0, 0.0)
 
 
@@ -65,8 +67,6 @@ def estimate_arm_angle(mesh, fr=None) -> float | None:
     ``mesh`` is in the canonical frame (metres; `garments.io.align_to_canonical` puts it there); ``fr`` is the body
     frame (default `frame.frame()`).  Both sides are pooled (a garment has one pose).
     """
-    from .frame import frame
-
     fr = frame() if fr is None else fr
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
@@ -104,9 +104,6 @@ def cuff_angle(mesh, fr=None) -> float | None:
     real cuffs are often cut at a slant (the real t-shirt's read 28 degrees where its sleeves hang at about 50), so
     `estimate_arm_angle` uses them only to recognise the T-pose.
     """
-    from ..geometry.topology import boundary_loops
-    from .frame import frame
-
     fr = frame() if fr is None else fr
     v = np.asarray(mesh.vertices, dtype=np.float64)
     num = den = 0.0
@@ -131,9 +128,6 @@ def cuff_angle(mesh, fr=None) -> float | None:
 def arm_weights(vertices, angle_deg: float, fr=None) -> np.ndarray:
     """Per vertex ``(N,)`` in [0, 1]: how much it moves with its side's arm when the arms are at ``angle_deg``
     (a logistic of distance to the torso minus distance to the arm, on the posed body proxy)."""
-    from .body import body_sdf
-    from .frame import frame
-
     fr = (frame() if fr is None else fr).with_arm_angle(float(angle_deg))
     p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     d_torso = body_sdf(p, fr, arms=False)
@@ -148,8 +142,6 @@ def arm_weights(vertices, angle_deg: float, fr=None) -> np.ndarray:
 
 def set_arm_angle(vertices, from_deg: float, to_deg: float, fr=None) -> np.ndarray:
     """Vertices ``(N, 3)`` with the sleeves turned from arm angle ``from_deg`` to ``to_deg`` (module docstring)."""
-    from .frame import frame
-
     fr = frame() if fr is None else fr
     p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     w = arm_weights(p, from_deg, fr)

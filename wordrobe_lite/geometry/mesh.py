@@ -17,6 +17,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import trimesh
+
+from .frame import from_network, to_network
 
 #: Mesh file formats `load_mesh` reads.
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -71,8 +74,6 @@ def load_mesh(path, merge_seams: bool = True):
     (one per position and UV), with its UVs and materials.  Raises FileNotFoundError for a missing file and
     ValueError for an unsupported format, an unreadable or empty file, a point cloud or non-finite vertices.
     """
-    import trimesh
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist (or is not a file); pass the path of a mesh file "
@@ -121,8 +122,6 @@ def load_mesh(path, merge_seams: bool = True):
 def clean(mesh, height: float = 1e-8, digits: int | None = None):
     """A copy of ``mesh`` (geometry only, no UVs) with duplicate vertices merged (to ``digits`` decimals; default
     trimesh's tolerance), faces of height below ``height`` and duplicate faces dropped, unused vertices removed."""
-    import trimesh
-
     m = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=False)
     if digits is None:
         m.merge_vertices(merge_tex=True, merge_norm=True)
@@ -158,19 +157,11 @@ def weld(vertices: np.ndarray, faces: np.ndarray, min_area: float = 1e-10):
 # ----------------------------------------------------------------------------------------------- units
 def to_network_mesh(mesh):
     """A copy of a mesh in canonical metres, in network units (`wordrobe_lite.geometry.frame.to_network`)."""
-    import trimesh
-
-    from .frame import to_network
-
     return trimesh.Trimesh(to_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
 
 
 def from_network_mesh(mesh):
     """A copy of a mesh in network units, in canonical metres (`wordrobe_lite.geometry.frame.from_network`)."""
-    import trimesh
-
-    from .frame import from_network
-
     return trimesh.Trimesh(from_network(np.asarray(mesh.vertices)), np.asarray(mesh.faces), process=False)
 
 

@@ -17,9 +17,11 @@ import warnings
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from .mesh import check_mesh, sample_surface
 from .topology import boundary_loops, face_components
+from .udf import unsigned_distance
 
 #: Points sampled on each mesh for the chamfer distance.
 CHAMFER_SAMPLES = 50_000
@@ -48,8 +50,6 @@ def _check_n(n) -> int:
 
 def chamfer_points(pa: np.ndarray, pb: np.ndarray, squared: bool = True) -> float:
     """The chamfer distance of two point sets (module docstring): ``mean_a min_b d + mean_b min_a d`` (squared)."""
-    from scipy.spatial import cKDTree
-
     dab = cKDTree(pb).query(pa)[0]
     dba = cKDTree(pa).query(pb)[0]
     if squared:
@@ -74,8 +74,6 @@ def chamfer_distance(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, n: int = 
 def point_to_surface(mesh_pred: trimesh.Trimesh, mesh_gt: trimesh.Trimesh, n: int = P2S_SAMPLES,
                      seed: int = 0) -> float:
     """Mean distance from ``n`` points sampled on ``mesh_pred`` to the exact surface of ``mesh_gt``."""
-    from .udf import unsigned_distance
-
     p = sample_surface(_check_mesh(mesh_pred, "mesh_pred"), _check_n(n), seed)[0]
     d, _ = unsigned_distance(_check_mesh(mesh_gt, "mesh_gt"), p)
     return float(np.mean(d))

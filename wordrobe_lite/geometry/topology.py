@@ -17,6 +17,10 @@ triangles appear.
 from __future__ import annotations
 
 import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from .mesh import compact as _compact, face_areas
 
@@ -55,8 +59,6 @@ def boundary_edges(mesh) -> np.ndarray:
     faces, _ = _faces_vertices(mesh)
     if len(faces) == 0:
         return np.zeros((0, 2), np.int64)
-    import trimesh
-
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # trimesh's ``mesh.edges``
     once = trimesh.grouping.group_rows(np.sort(directed, axis=1), require_count=1)
     return np.asarray(directed[once], dtype=np.int64)
@@ -95,9 +97,6 @@ def boundary_loops(mesh) -> list[np.ndarray]:
 def face_components(mesh_or_faces, through: str = "edge", n_vertices: int | None = None) -> np.ndarray:
     """Connected-component label (F,) of every face: faces sharing an edge (``through="edge"``) or a vertex
     (``"vertex"``) are connected.  Labels count up in the order of each component's first face."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     if hasattr(mesh_or_faces, "faces"):
         faces = np.asarray(mesh_or_faces.faces, dtype=np.int64)
         n_vertices = len(mesh_or_faces.vertices) if n_vertices is None else n_vertices
@@ -107,8 +106,6 @@ def face_components(mesh_or_faces, through: str = "edge", n_vertices: int | None
     if nf == 0:
         return np.zeros(0, dtype=np.int64)
     if through == "edge":
-        import trimesh
-
         adj = np.asarray(trimesh.graph.face_adjacency(faces=faces), dtype=np.int64).reshape(-1, 2)
         graph = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(nf, nf))
         return connected_components(graph, directed=False)[1].astype(np.int64)
@@ -187,8 +184,6 @@ def drop_small_parts(mesh, share: float):
     """``mesh`` without the connected components (through shared vertices) whose area is below ``share`` times the
     largest component's: the stray scraps a learnt UDF leaves near the garment (a bit of hood above a t-shirt).
     ``share = 0`` keeps everything.  Returns a new trimesh (the input is unchanged)."""
-    import trimesh
-
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     if len(f) == 0 or share <= 0:
         return mesh
@@ -225,8 +220,6 @@ def self_intersections(mesh, max_report: int = 10) -> np.ndarray:
     mesh has no self-intersection (touching within 1e-9 m is ignored).  Candidate pairs come from a k-d tree
     over face centroids; cost is about a second for 20k faces.
     """
-    from scipy.spatial import cKDTree
-
     faces, verts = _faces_vertices(mesh)
     tri = verts[faces]
     cen = tri.mean(axis=1)

@@ -21,8 +21,11 @@ import random
 from pathlib import Path
 
 import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-from .. import fileio
+from .. import __version__, fileio
 from ..config import LatentConfig, config_differences
 from ..paths import ASSETS
 
@@ -48,8 +51,6 @@ def config_from_dict(d: dict) -> LatentConfig:
 
 
 def _rng_state() -> dict:
-    import torch
-
     np_state = np.random.get_state()
     state = {"torch": torch.get_rng_state(), "python": random.getstate(),
              "numpy": (np_state[0], np_state[1].tolist(), int(np_state[2]), int(np_state[3]), float(np_state[4]))}
@@ -59,8 +60,6 @@ def _rng_state() -> dict:
 
 
 def _set_rng_state(state: dict) -> None:
-    import torch
-
     torch.set_rng_state(state["torch"])
     random.setstate(tuple(tuple(x) if isinstance(x, list) else x for x in state["python"]))
     name, keys, pos, has_gauss, cached = state["numpy"]
@@ -70,8 +69,6 @@ def _set_rng_state(state: dict) -> None:
 
 
 def _seed_everything(seed: int) -> None:
-    import torch
-
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
@@ -79,8 +76,6 @@ def _seed_everything(seed: int) -> None:
 
 def read_checkpoint(path, map_location="cpu") -> dict:
     """Load a latent-space checkpoint (a run folder or its ``checkpoint.pt``), checking its format."""
-    import torch
-
     path = Path(path)
     if path.is_dir():
         path = path / CHECKPOINT
@@ -113,9 +108,6 @@ def _write_metrics(out: Path, history: list[dict]) -> None:
 
 def plot_loss_curve(history: list[dict], path) -> Path:
     """Save the per-step losses (log scale, both stages) of a metrics history as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     steps = [r for r in history if r.get("event") == "step"]
     fig = Figure(figsize=(7, 3.5), dpi=100)
     FigureCanvasAgg(fig)
@@ -140,8 +132,6 @@ def plot_loss_curve(history: list[dict], path) -> Path:
 
 
 def _save_checkpoint(out: Path, state: dict) -> None:
-    import torch
-
     buf = io.BytesIO()
     torch.save(state, buf)
     fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
@@ -161,10 +151,6 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
     training latents' mean/covariance and ``info`` (e.g. the commands that made it); drops the optimizer
     state, RNG states and per-step history.  Written atomically.
     """
-    import torch
-
-    from .. import __version__
-
     if dtype not in ("float16", "float32"):
         raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
     ckpt = read_checkpoint(run)
@@ -185,8 +171,6 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
 def read_model(run, map_location="cpu") -> dict:
     """A checkpoint dict from a run folder, its ``checkpoint.pt`` or a model file of `export_asset` (weights
     cast back to float32); raises ValueError/FileNotFoundError naming the problem."""
-    import torch
-
     path = Path(run)
     if path.is_file() and path.suffix == ".pt" and path.name != CHECKPOINT:
         try:

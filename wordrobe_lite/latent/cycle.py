@@ -46,10 +46,20 @@ import io
 from pathlib import Path
 
 import numpy as np
+import torch
+from tqdm.auto import tqdm
 
 from .. import fileio
 from ..config import CycleConfig
+from ..data.dataset import make_twins, open_dataset
 from ..garments.params import part_pairs
+from ..geometry.mesh import to_network_mesh
+from ..geometry.udf import unsigned_distance
+from .checkpoint import ASSET_FORMAT, export_asset, read_model
+from .fit import projected_points
+from .losses import dist_loss
+from .models import DGCNNEncoder, logits_to_udf
+from .space import LatentSpace
 
 CYCLE_FORMAT = "wordrobe_lite.latent_cycle"
 CYCLE_VERSION = 1
@@ -145,15 +155,11 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
     Gaussian or analogy with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
     their decoded surfaces.  A code whose surface yields fewer than N/2 points (an almost empty decoding) is
     skipped and another drawn.  Same space, config, codes and seed: same pairs."""
-    from .fit import projected_points
-
     n_pts = int(space.config.n_points)
     rng = np.random.default_rng([int(seed), 77])
     zs, pts, ts, tried = [], [], [], 0
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=int(config.samples), desc="decoding synthetic garments", unit="garment")
     try:
         while len(zs) < int(config.samples):
@@ -190,8 +196,6 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
 def _training_garments(data_dir, ids) -> dict:
     """The stored encoder point clouds ``(G, P, 3)`` and fine ground-truth queries / UDFs (lists of ``(Q_g, 3)`` /
     ``(Q_g,)``) of the training garments ``ids`` (network units)."""
-    from ..data.dataset import open_dataset
-
     ds = open_dataset(data_dir)
     have = {e["id"]: e for e in ds.entries}
     missing = [i for i in ids if i not in have]
@@ -217,10 +221,6 @@ def twin_contrast(data_dir, ids, twins, near: float = CONTRAST_NEAR, gap: float 
     are the part the other lacks; they are stored for the other with their exact UDF to it, so that a hoodless
     jacket is shown, at the hood of its twin, how far it is from a hood.
     """
-    from ..data.dataset import open_dataset
-    from ..geometry.udf import unsigned_distance
-    from ..geometry.mesh import to_network_mesh
-
     src = open_dataset(data_dir)
     index = {g: i for i, g in enumerate(ids)}
     out = {}
@@ -265,10 +265,6 @@ def cycle_error(space, codes, points, n_queries: int = 2048, seed: int = 0) -> f
     """How well the encoder inverts the decoders on decoded surfaces: the mean absolute difference (network units)
     between the UDF decoded from the code of each point set ``points (B, N, 3)`` and the UDF of the code that made
     it (``codes (B, L)``), at `synthetic_queries` (seeded).  0 for a perfect inversion."""
-    import torch
-
-    from .models import logits_to_udf
-
     rng = np.random.default_rng([int(seed), 80])
     pts = np.asarray(points, dtype=np.float32)
     q = torch.from_numpy(synthetic_queries(pts, n_queries, rng))
@@ -283,8 +279,6 @@ def cycle_error(space, codes, points, n_queries: int = 2048, seed: int = 0) -> f
 
 def _codes(encoder, real: np.ndarray, n_pts: int, seed: int):
     """The training garments' codes ``(G, L)`` (torch), one seeded point set each."""
-    import torch
-
     rng = np.random.default_rng([int(seed), 78])
     sets = np.stack([r[rng.choice(len(r), n_pts, replace=False)] for r in real])
     with torch.no_grad():
@@ -293,8 +287,6 @@ def _codes(encoder, real: np.ndarray, n_pts: int, seed: int):
 
 def _latent_stats(encoder, real: np.ndarray, n_pts: int, seed: int) -> dict:
     """Mean and covariance of the training garments' codes (one seeded point set each)."""
-    import torch
-
     z = _codes(encoder, real, n_pts, seed)
     return {"mean": z.mean(0), "cov": torch.cov(z.t()), "n": len(z)}
 
@@ -302,10 +294,6 @@ def _latent_stats(encoder, real: np.ndarray, n_pts: int, seed: int) -> dict:
 def _add_head(net, latent_config, width: int, seed: int) -> None:
     """Replace ``net``'s encoder by the same encoder with a residual MLP head of ``width`` (`models.DGCNNEncoder`;
     seeded): its last layer is zero, so the codes are unchanged until the head is trained."""
-    import torch
-
-    from .models import DGCNNEncoder
-
     old = net.encoder
     torch.manual_seed(int(seed))
     new = DGCNNEncoder(int(latent_config.latent_dim), int(latent_config.k), tuple(latent_config.encoder_widths),
@@ -323,11 +311,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     An existing ``out`` continues where it stopped (same model, config and seed, else a ValueError says what
     differs); a finished one only re-exports.  Deterministic for a given model, config and seed.
     """
-    import torch
-
-    from .checkpoint import ASSET_FORMAT, export_asset, read_model
-    from .space import LatentSpace
-
     config = config or CycleConfig.default()
     out = Path(out)
     model_path = Path(model)
@@ -366,8 +349,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     contrast = {}  # garment index -> (queries, exact UDF) on its twin's part (twin_contrast)
     n_train = len(real["points"])  # the model's own training garments (the latent statistics describe them)
     if config.twins:  # their part twins join the training-garment term (not the synthetic codes)
-        from ..data.dataset import make_twins
-
         tw = make_twins(data_dir, out / TWINS, ids=ids, progress=progress)
         extra = _training_garments(tw.root, [e["id"] for e in tw.entries])
         real = {"points": np.concatenate([real["points"], extra["points"]]),
@@ -387,9 +368,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         fileio.atomic_write_bytes(pairs_path, buf.getvalue())
 
     # -- fine-tuning ---------------------------------------------------------------------------------------
-    from .losses import dist_loss
-    from .models import logits_to_udf
-
     net = space.model
     if int(config.head) and net.encoder.head_in is None:
         _add_head(net, space.config, int(config.head), seed)
@@ -417,8 +395,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         raise ValueError(f"the model has {n_real} training garments, fewer than CycleConfig.batch_size = {b}")
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=steps, initial=step0, desc="encoder cycle", unit="step")
 
     def save(step: int) -> None:

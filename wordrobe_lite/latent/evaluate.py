@@ -31,8 +31,16 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
-from .fit import projected_points
+from ..data.dataset import open_dataset
+from ..fileio import write_json
+from ..geometry.mesh import sample_surface, to_network_mesh
+from ..geometry.metrics import chamfer_distance, chamfer_points, delta_area, delta_volume, point_to_surface
+from ..geometry.topology import major_parts
+from ..geometry.udf import unsigned_distance
+from .fit import fit_and_decode, projected_points
+from .space import LatentSpace
 
 SPLITS = ("unseen", "seen", "all")
 RESULT_FORMAT = "wordrobe_lite.latent_evaluation"
@@ -58,8 +66,6 @@ def split_entries(dataset, split: str, per_category: int | None = None) -> list[
 
 
 def _as_space(model_or_run):
-    from .space import LatentSpace
-
     if isinstance(model_or_run, LatentSpace):
         return model_or_run
     if model_or_run is None or str(model_or_run) == "pretrained":
@@ -72,8 +78,6 @@ def _as_space(model_or_run):
 
 
 def _network(mesh):
-    from ..geometry.mesh import to_network_mesh
-
     return to_network_mesh(mesh)
 
 
@@ -91,15 +95,10 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
     is a mesh in canonical metres (``method="mesh"``) or projected points in network units (``"points"``,
     ``n_samples / 2`` of them at most; ``faces`` is then the point count).
     """
-    from ..geometry.mesh import sample_surface
-    from ..geometry.metrics import chamfer_distance, chamfer_points, point_to_surface
-
     if method not in ("mesh", "points"):
         raise ValueError(f"method must be 'mesh' or 'points', got {method!r}")
     if method == "points":
         z = space.fit(mesh, seed, int(refine), level) if refine else space.encode(mesh, seed=seed)
-        from ..geometry.udf import unsigned_distance
-
         pts = projected_points(space, z, n=n_samples, seed=seed, level=level)
         row = {"faces": int(len(pts)), "cd": None, "p2s": None}
         if len(pts):
@@ -108,11 +107,7 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
             row["cd"] = chamfer_points(pts, g)
             row["p2s"] = float(np.mean(unsigned_distance(gt_n, pts)[0]))
         return row, pts, z
-    from ..geometry.topology import major_parts
-
     if refine:
-        from .fit import fit_and_decode
-
         z, rec, _, _ = fit_and_decode(space, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level)
     else:
         z = space.encode(mesh, seed=seed)
@@ -133,8 +128,6 @@ def _mean_garment_errors(space, gt_meshes, garments, resolution, seed, n_samples
     A latent space that has learnt something reconstructs a garment better than this one fixed shape; the same
     surface samples (seed ``seed + i``) as the garment's own reconstruction.
     """
-    from ..geometry.metrics import chamfer_distance, point_to_surface
-
     mean_mesh = space.decode(space.latent_mean, resolution=resolution, level=level)
     if not len(mean_mesh.faces):
         return
@@ -165,11 +158,6 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
     docstring).  ``bf16``: decode under bfloat16 autocast (faster on CPUs with bf16 matmul; recorded in the
     result).  ``refine``: steps of `LatentSpace.fit` per garment (0: the encoder's code, the paper's protocol).
     """
-    from tqdm.auto import tqdm
-
-    from ..data.dataset import open_dataset
-    from ..geometry.metrics import delta_area, delta_volume
-
     if int(resolution) < 8:
         raise ValueError(f"resolution must be at least 8, got {resolution}")
     if int(n_pairs) < 0:
@@ -268,6 +256,4 @@ def evaluate_latent(model_or_run, data_dir, split: str = "unseen", resolution: i
 
 def write_result(result: dict, path) -> Path:
     """Write an `evaluate_latent` result as sorted, indented JSON (atomically)."""
-    from ..fileio import write_json
-
     return write_json(path, result)

@@ -15,6 +15,16 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from ..data.udf import UDF_CLIP, sample_udf
+from ..geometry.mesh import sample_surface, to_network_mesh
+from ..geometry.metrics import chamfer_points
+from ..geometry.topology import major_parts
+from ..geometry.udf import unsigned_distance
+from .losses import dist_loss
+from .models import udf_and_grad
 
 #: Optimisation steps, peak learning rate (Adam, cosine decay to 1/10) and queries per step.  100 steps of
 #: 4096 queries take ~6-10 s per garment on one thread of a 2-core Xeon for the shipped grid model; they halve the
@@ -83,8 +93,6 @@ def prior_precision(cov, floor: float = 0.01) -> np.ndarray:
 def _predicted_surface(model, z, level: str, rng: np.random.Generator, device) -> np.ndarray:
     """The ``FIT_NEGATIVES`` of ``FIT_NEGATIVE_POOL`` uniform points of the cube with the smallest UDF under code
     ``z``: where the current code puts surface."""
-    import torch
-
     pool = rng.uniform(-1.0, 1.0, size=(FIT_NEGATIVE_POOL, 3))
     with torch.no_grad():
         fn = model.logit_function(z, level)
@@ -102,10 +110,6 @@ def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None 
     (1/16 of the cube: about the volume of a garment's clip band) are moved ``iters`` times by ``p <- p - udf(p) * normalize(grad udf(p))`` (the gradient points away from the
     surface).  Empty when the UDF never comes below ``band``.
     """
-    import torch
-
-    from .models import udf_and_grad
-
     rng = np.random.default_rng(int(seed))
     cand = rng.uniform(-1.0, 1.0, (8 * int(n), 3)).astype(np.float32)
     f = space.udf_function(z, level)
@@ -127,8 +131,6 @@ def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None 
 def surface_check(space, z, target_points: np.ndarray, level: str | None = None, seed: int = 0) -> float:
     """Chamfer distance (squared, network units) between code ``z``'s decoded zero level set, as projected points,
     and ``target_points`` ``(n, 3)``; infinite when the code decodes no surface."""
-    from ..geometry.metrics import chamfer_points
-
     pts = projected_points(space, z, n=len(target_points), seed=seed, level=level)
     return chamfer_points(pts, target_points) if len(pts) else float("inf")
 
@@ -143,13 +145,6 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     (`surface_check`, ``FIT_CHECK_POINTS`` points), else the starting code: a fit is then never worse than no fit
     by that measure.  Deterministic for a given ``seed``.  The model's weights are untouched.
     """
-    import torch
-
-    from ..data.udf import UDF_CLIP, sample_udf
-    from ..geometry.udf import unsigned_distance
-    from ..geometry.mesh import to_network_mesh
-    from .losses import dist_loss
-
     if int(steps) < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
     if not (float(lr) > 0 and int(batch) >= 1 and float(prior) >= 0):
@@ -175,8 +170,6 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     dim, history = z.shape[1], []
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=int(steps), desc="fitting the code", leave=False)
     frozen = [p for p in model.parameters() if p.requires_grad]
     was_training = model.training
@@ -212,8 +205,6 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     z_fit = z.detach().cpu().numpy().astype(np.float64)[0]
     if not guard:
         return FitResult(z_fit, history, {})
-    from ..geometry.mesh import sample_surface
-
     target = sample_surface(mesh_n, FIT_CHECK_POINTS, int(seed))[0]
     check = {"start": surface_check(space, z_start, target, lvl, seed),
              "fitted": surface_check(space, z_fit, target, lvl, seed)}
@@ -229,8 +220,6 @@ def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, s
     that code for another ``steps`` steps, at most ``rounds`` times; a round's code is taken when its mesh has no
     more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  Deterministic for a given ``seed``.
     """
-    from ..geometry.topology import major_parts
-
     if int(rounds) < 0:
         raise ValueError(f"rounds must be >= 0, got {rounds}")
     want = major_parts(mesh)

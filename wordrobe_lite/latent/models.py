@@ -27,6 +27,7 @@ import numpy as np
 
 import torch
 import torch.nn.functional as F
+from scipy.spatial import cKDTree
 from torch import nn
 
 
@@ -46,8 +47,6 @@ def knn(xyz: torch.Tensor, k: int, chunk: int = 2048, method: str = "auto") -> t
     if method not in ("auto", "kdtree", "dense"):
         raise ValueError(f"unknown knn method {method!r}; choose 'auto', 'kdtree' or 'dense'")
     if method == "kdtree" or (method == "auto" and xyz.device.type == "cpu"):
-        from scipy.spatial import cKDTree
-
         pts = xyz.detach().cpu().double().numpy()
         out = [cKDTree(c).query(c, k=k)[1].reshape(n, k) for c in pts]
         return torch.from_numpy(np.stack(out)).to(device=xyz.device, dtype=torch.long)

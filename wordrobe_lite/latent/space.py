@@ -30,8 +30,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
-from .checkpoint import DEFAULT_ASSET
+from ..geometry.mesh import from_network_mesh, sample_surface, to_network_mesh
+from ..geometry.topology import drop_small_parts
+from ..meshing import extract_mesh
+from .checkpoint import DEFAULT_ASSET, config_from_dict, read_model
+from .fit import FIT_STEPS, fit_and_decode, fit_code
+from .models import GarmentUDF, logits_to_udf
 
 #: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
 #: 2-3x faster than 65k-query calls on a 2-core Xeon (``python bench/train.py`` prints the ratio).
@@ -70,11 +76,6 @@ class LatentSpace:
     def load(cls, run, device: str = "cpu") -> "LatentSpace":
         """Load a run folder (or its ``checkpoint.pt``) of `wordrobe_lite.latent.train.train_latent`, or a model file
         written by `export_asset` (such as the shipped one)."""
-        import torch
-
-        from .checkpoint import config_from_dict, read_model
-        from .models import GarmentUDF
-
         ckpt = read_model(run, map_location=device)
         config = config_from_dict(ckpt["config"])
         model = GarmentUDF.from_config(config)
@@ -93,8 +94,6 @@ class LatentSpace:
     # ------------------------------------------------------------------------------------------- encode
     def encode_points(self, points) -> np.ndarray:
         """Latents ``(B, L)`` of point clouds ``(B, N, 3)`` (or one ``(N, 3)`` -> ``(L,)``) in network units."""
-        import torch
-
         p = np.asarray(points, dtype=np.float32)
         single = p.ndim == 2
         if single:
@@ -114,8 +113,6 @@ class LatentSpace:
         reconstructs held-out garments better (CD 44e-4 -> 30e-4 on the seen categories).  ``samples=1`` gives
         the single-set code of the paper's protocol.
         """
-        from ..geometry.mesh import sample_surface, to_network_mesh
-
         if int(samples) < 1:
             raise ValueError(f"samples must be >= 1 point sets, got {samples}")
         n = int(self.config.n_points)
@@ -125,10 +122,6 @@ class LatentSpace:
     # ------------------------------------------------------------------------------------------- decode
     def udf_function(self, z, level: str | None = None):
         """A torch callable ``(N, 3) -> (N,)``: the decoded UDF of latent ``z`` in network units."""
-        import torch
-
-        from .models import logits_to_udf
-
         zt = torch.as_tensor(np.asarray(z, dtype=np.float32).reshape(1, -1), device=self.device)
         lvl = level or self.level
         model = self.model
@@ -152,10 +145,6 @@ class LatentSpace:
         Connected parts with less than ``min_part`` of the largest part's area are dropped (stray scraps of other
         garments' surfaces; a garment is one piece); ``min_part=0`` keeps everything MeshUDF extracts.
         """
-        from ..geometry.mesh import from_network_mesh
-        from ..geometry.topology import drop_small_parts
-        from ..meshing import extract_mesh
-
         if int(resolution) < 8:
             raise ValueError(f"resolution must be at least 8, got {resolution}")
         mesh = extract_mesh(self.udf_function(z, level), bounds=((-1, -1, -1), (1, 1, 1)),
@@ -169,8 +158,6 @@ class LatentSpace:
         ``FIT_STEPS``).  Closes much of the gap between what the encoder finds and what the decoders can
         represent, at a few seconds per garment.  ``guard``: keep the encoder's code when the fitted one decodes
         a surface farther from the mesh (`fit.surface_check`)."""
-        from .fit import FIT_STEPS, fit_code
-
         steps = FIT_STEPS if steps is None else int(steps)
         return fit_code(self, mesh, steps=steps, seed=seed, level=level, progress=progress, guard=guard).code
 
@@ -178,8 +165,6 @@ class LatentSpace:
         """Encode then decode a garment mesh (canonical metres in and out); ``refine`` > 0 fits the code first
         (that many steps, and more while the decoded mesh has more pieces than the input: `fit.fit_and_decode`)."""
         if refine:
-            from .fit import fit_and_decode
-
             return fit_and_decode(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level).mesh
         return self.decode(self.encode(mesh, seed), resolution, level)
 

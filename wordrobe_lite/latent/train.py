@@ -39,12 +39,23 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel as DDP
+from torch.utils.data import DistributedSampler
+from tqdm.auto import tqdm
 
-from .. import config as _config
+from .. import __version__, config as _config
 from ..config import LatentConfig
+from ..data.dataset import open_dataset
+from ..data.udf import UDF_CLIP
+from ..geometry.frame import to_network
+from ..geometry.udf import unsigned_distance
 from .checkpoint import (CHECKPOINT, CKPT_FORMAT, CKPT_VERSION, CURVE, _config_mismatch, _rng_state, _save_checkpoint,
                          _seed_everything, _set_rng_state, _write_metrics, config_to_dict, plot_loss_curve,
                          read_checkpoint)
+from .losses import consistency_loss, dist_loss, grad_loss, latent_loss
+from .models import GarmentUDF, udf_and_grad
 
 
 STAGES = _config.STAGES
@@ -84,10 +95,6 @@ class TrainSet:
     """The training garments' arrays in memory (float32, network units) and seeded per-step sampling."""
 
     def __init__(self, data_dir, config: LatentConfig, stages=STAGES, progress: bool = False):
-        from tqdm.auto import tqdm
-
-        from ..data.dataset import open_dataset
-
         self.dataset = open_dataset(data_dir)
         self.entries = self.dataset.select(group=config.group, split=config.split)
         if not self.entries:
@@ -118,8 +125,6 @@ class TrainSet:
         #: network-unit (vertices, faces) of each garment's target meshes, for the hard and mined negatives' exact UDF
         self.meshes = {t: [] for t in targets} if (config.hard_negatives or config.mined_negatives) else {}
         if self.meshes:
-            from ..geometry.frame import to_network
-
             for e in self.entries:
                 for t in targets:
                     m = self.dataset.mesh(e, coarse=(t == "coarse"))
@@ -146,8 +151,6 @@ class TrainSet:
 
     def batch(self, indices, stage: str, seed: int, epoch: int, salt: int = 0) -> dict:
         """Stacked torch tensors for garments ``indices``: points (B,N,3), queries (B,Q,3), udf (B,Q), grad."""
-        import torch
-
         cfg = self.config
         target = stage_target(cfg, stage)
         pts, pts2, qs, us, gs = [], [], [], [], []
@@ -198,9 +201,6 @@ class TrainSet:
 
     def _exact_labels(self, target: str, i: int, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Garment ``i``'s exact UDF (clipped) and its gradient at ``pts``, float32: the labels of extra queries."""
-        from ..data.udf import UDF_CLIP
-        from ..geometry.udf import unsigned_distance
-
         v, f = self.meshes[target][i]
         d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
         return np.minimum(d, UDF_CLIP).astype(np.float32), g.astype(np.float32)
@@ -214,8 +214,6 @@ class TrainSet:
         Surface the garment really has is labelled ~0 and costs nothing; surface it lacks (a ghost hood or sleeve)
         is labelled with its true distance, which is what the random queries rarely hit.
         """
-        import torch
-
         cfg = self.config
         n, pool_n = int(cfg.mined_negatives), int(cfg.mined_pool)
         if not n:
@@ -257,8 +255,6 @@ class TrainSet:
 # ----------------------------------------------------------------------------------------------- helpers
 def _dist_env() -> tuple[int, int, int]:
     """(rank, world size, local rank) from the torchrun environment (0, 1, 0 outside torchrun)."""
-    import torch.distributed as dist
-
     if dist.is_available() and dist.is_initialized():
         return dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", 0))
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
@@ -287,8 +283,6 @@ def calibrate_batchnorm(model, trainset: TrainSet, stage: str, seed: int, epoch:
     gradients; running statistics become the average of the batch statistics (momentum ``None``).  Every
     process computes the same thing, so ranks stay identical under torchrun.
     """
-    import torch
-
     bns = [m for mod in _stage_modules(model, stage, trainset.config.single_stage) for m in mod.modules()
            if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
     saved = [bn.momentum for bn in bns]
@@ -309,8 +303,6 @@ def calibrate_batchnorm(model, trainset: TrainSet, stage: str, seed: int, epoch:
 
 def latent_statistics(model, trainset: TrainSet, seed: int, device) -> dict:
     """Mean ``(L,)`` and covariance ``(L, L)`` of the train garments' latents (eval mode), for sampling."""
-    import torch
-
     model.eval()
     zs = []
     with torch.no_grad():
@@ -331,10 +323,6 @@ def stage_forward(model, stage: str, level: str | None = None):
     L_grad) and, in stage "coarse" when ``points2`` is given, the latents of those second point sets (else None).
     ``level``: decoder output trained (default: the stage's own; ``"fine"`` for the single-stage variant).
     """
-    import torch
-
-    from .models import udf_and_grad
-
     class StageForward(torch.nn.Module):
         def __init__(self):
             super().__init__()
@@ -367,10 +355,6 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     under bfloat16 autocast when ``config.bf16`` (losses in fp32).  Raises FloatingPointError on a
     non-finite loss.
     """
-    import torch
-
-    from .losses import consistency_loss, dist_loss, grad_loss, latent_loss
-
     device = torch.device(device)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bool(config.bf16)):
         z, logits, pred_grad, z2 = step_module(batch["points"], batch["queries"], batch.get("points2"))
@@ -410,13 +394,6 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
     ``device``: torch device (default CUDA when available, else CPU).  Under torchrun each process trains
     on its shard of the garments and rank 0 writes the files.  Introduced in notebook 01.
     """
-    import torch
-    import torch.distributed as dist
-    from tqdm.auto import tqdm
-
-    from .. import __version__
-    from .models import GarmentUDF
-
     config = LatentConfig.default() if config is None else config  # checked when built (__post_init__)
     if stage not in ("both",) + STAGES:
         raise ValueError(f"stage must be 'both', 'coarse' or 'fine', got {stage!r}")
@@ -505,11 +482,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                 opt.load_state_dict(opt_state)
             step_module = stage_forward(model, st, stage_level(config, st))
             if world > 1:
-                from torch.nn.parallel import DistributedDataParallel as DDP
-
                 step_module = DDP(step_module, device_ids=[device.index] if device.type == "cuda" else None)
-            from torch.utils.data import DistributedSampler
-
             sampler = DistributedSampler(range(len(trainset)), num_replicas=world, rank=rank, shuffle=True,
                                          seed=seed + 1000 * STAGES.index(st), drop_last=False)
             steps_per_epoch = math.ceil(len(sampler) / config.batch_size)

@@ -21,6 +21,9 @@ import json
 import os
 from pathlib import Path
 
+import torch
+
+from ..texture.generators.controlnet import hub_cache_dir
 from .embedder import Embedder
 
 ENV_CLIP_MODEL = "WORDROBE_CLIP_MODEL"
@@ -49,8 +52,6 @@ def _how_to(model_id: str) -> str:
 
 def resolve_model_dir(model_dir=None, model_id: str = DEFAULT_MODEL_ID) -> Path:
     """The CLIP folder to load (see the module docstring); raises `ClipWeightsNotFound`."""
-    from ..texture.generators.controlnet import hub_cache_dir
-
     source = "argument"
     if model_dir is None and os.environ.get(ENV_CLIP_MODEL):
         model_dir, source = os.environ[ENV_CLIP_MODEL], f"${ENV_CLIP_MODEL}"
@@ -81,7 +82,6 @@ class ClipEmbedder(Embedder):
 
     def __init__(self, model_dir=None, model_id: str = DEFAULT_MODEL_ID, batch_size: int = 32,
                  text_mean=None, image_mean=None, centred: bool | None = None):
-        import torch
         from transformers import CLIPModel, CLIPTokenizer
         from transformers.utils import logging as hf_logging
 
@@ -120,8 +120,6 @@ class ClipEmbedder(Embedder):
     @staticmethod
     def _features(out):
         # transformers < 5 returns the projected tensor, 5 returns an output whose pooler_output is projected
-        import torch
-
         return out if torch.is_tensor(out) else out.pooler_output
 
     def _text_features(self, texts):

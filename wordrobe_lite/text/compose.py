@@ -62,8 +62,15 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
+import trimesh
 
+from ..garments.body import body_sdf
 from ..geometry.frame import NET_CENTER, NET_SCALE
+from ..geometry.mesh import from_network_mesh
+from ..geometry.topology import drop_small_parts
+from ..latent.space import MIN_PART_SHARE
+from ..meshing import extract_mesh
 
 #: Height band (metres) where layers are resolved: mid-thigh to just below the armpits of the T-pose body.
 BAND = (0.70, 1.32)
@@ -169,8 +176,6 @@ def trace_outermost(dist_m, ys, thetas, refine: bool = True):
 
 def _net_udf_m(udf):
     """A torch UDF of network units -> a numpy distance of canonical metres."""
-    import torch
-
     def dist(points_m):
         q = torch.as_tensor((points_m - NET_CENTER) * NET_SCALE, dtype=torch.float32)
         with torch.no_grad():
@@ -186,8 +191,6 @@ def body_radius():
     """The body proxy's outermost radius on the ray grid (`trace_outermost` of `garments.body.body_sdf`, no arms);
     cached."""
     if "r" not in _BODY_CACHE:
-        from ..garments.body import body_sdf
-
         ys, thetas = ray_grid()
         _BODY_CACHE["r"] = trace_outermost(lambda p: body_sdf(p, arms=False), ys, thetas, refine=False)
     return _BODY_CACHE["r"]
@@ -251,8 +254,6 @@ class Layering:
 
     def scales(self, points_m) -> tuple[np.ndarray, np.ndarray]:
         """The radial scales ``(k_inner, k_outer)``, (N,) each, at canonical points (N, 3) (metres)."""
-        import torch
-
         q = torch.as_tensor((np.asarray(points_m, np.float64).reshape(-1, 3) - NET_CENTER) * NET_SCALE,
                             dtype=torch.float32)
         return tuple(_radial_lookup(g, self.ys, self.thetas)(q).numpy().astype(np.float64)
@@ -297,8 +298,6 @@ def layering(udf_inner, udf_outer, gap: float) -> Layering:
 def _radial_lookup(grid, ys, thetas):
     """A torch function: network points (N, 3) -> bilinear value of ``grid`` (n_y, n_t) at their (y, theta);
     outside the band the nearest row (which the fade has set to the identity)."""
-    import torch
-
     g = torch.as_tensor(grid, dtype=torch.float32)
     y0, dy, n_y = float(ys[0]), float(ys[1] - ys[0]), len(ys)
     n_t = len(thetas)
@@ -324,8 +323,6 @@ def warped_udf(udf, k_grid, ys, thetas, udf_clip: float):
     as ``u (k + (1 - k) u / udf_clip)``: ``k u`` near the surface (distances in metres of the warped garment), the
     clip where ``udf`` saturates (so MeshUDF's coarse-to-fine pruning still skips empty space), monotone between.
     The scale itself is not differentiated: MeshUDF only needs gradient directions."""
-    import torch
-
     k_of = _radial_lookup(k_grid, ys, thetas)
 
     def fn(q):
@@ -347,14 +344,10 @@ class ComposedUDF:
         self.inner, self.outer, self.layers, self.udf_clip = inner, outer, layers, float(udf_clip)
 
     def __call__(self, q):
-        import torch
-
         return torch.minimum(self.inner(q), self.outer(q))
 
     def part(self, q) -> np.ndarray:
         """Which garment (`INNER` 0 / `OUTER` 1) is nearer each network point (N, 3)."""
-        import torch
-
         with torch.no_grad():
             return (self.outer(q) < self.inner(q)).numpy().astype(np.int8)
 
@@ -391,13 +384,6 @@ def compose_mesh(space, z_inner, z_outer, resolution: int = 128, gap: float | No
     ``mesh.metadata["part_faces"]`` the two face ranges, ``mesh.metadata["layers"]`` the `Layering` (None when not
     ``layered``) and ``mesh.metadata["layering"]`` its `Layering.summary` with timings.  ValueError when the surface
     comes back empty."""
-    import trimesh
-
-    from ..geometry.mesh import from_network_mesh
-    from ..geometry.topology import drop_small_parts
-    from ..latent.space import MIN_PART_SHARE
-    from ..meshing import extract_mesh
-
     if int(resolution) < 8:
         raise ValueError(f"resolution must be at least 8, got {resolution}")
     if merge not in MERGES:

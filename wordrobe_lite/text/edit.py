@@ -24,6 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..latent.edit import top_k_dimensions
+from .garment import check_prompt
+from .pairs import template_prompt, texture_generator, textured_render
+
 #: Views (azimuth, degrees) of the renders `garment_embedding` embeds: front and back, as most training views.
 EMBED_VIEWS = (0.0, 180.0, 20.0, 160.0)
 
@@ -71,8 +75,6 @@ def check_settings(w, k, amount, latent_dim: int) -> tuple[float, int, float]:
 def garment_embedding(embedder, mesh, image_size: int = 96, seed: int = 0, views=EMBED_VIEWS) -> np.ndarray:
     """ψ (D,) of a garment mesh (canonical metres): the normalised mean image embedding of template-textured
     renders from ``views`` (module docstring).  Seeded: the same mesh and seed give the same ψ."""
-    from .pairs import template_prompt, texture_generator, textured_render
-
     rng = np.random.default_rng(int(seed))
     gen = texture_generator("procedural")
     images = []
@@ -90,9 +92,6 @@ def edit_latent(t2g, z, psi, feature_prompt: str, w: float = 0.5, k: int = 7, am
 
     ``t2g`` is a `wordrobe_lite.text.garment.Text2Garment` (the mapping, its embedder and latent model).
     """
-    from ..latent.edit import top_k_dimensions
-    from .garment import check_prompt
-
     feature = check_prompt(feature_prompt)
     z = np.asarray(z, np.float64).reshape(-1)
     L = int(t2g.space.config.latent_dim)

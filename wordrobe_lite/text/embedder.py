@@ -21,7 +21,12 @@ The backends (`wordrobe_lite.text.minilm_lit.MiniLMLiT`, `wordrobe_lite.text.cli
 """
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
+import torch
+
+from .images import images_to_tensor
 
 #: The keys of an embedder identity.
 IDENTITY_KEYS = ("name", "version", "dim", "centred")
@@ -78,14 +83,10 @@ class Embedder:
 
     def embed_image(self, images, batch_size: int | None = None):
         """(N, D) float32 unit vectors of ``images``: (H, W[, 3|4]) uint8 arrays, PIL images or file paths."""
-        from .images import images_to_tensor
-
         pixels = images_to_tensor(images, self.image_size)
         return self._batched(pixels, self._image_features, batch_size, self.image_mean)
 
     def _batched(self, items, fn, batch_size, mean):
-        import torch
-
         bs = int(batch_size or self.batch_size)
         if bs < 1:
             raise ValueError(f"batch_size must be >= 1, got {bs}")
@@ -102,8 +103,6 @@ class Embedder:
     def set_means(self, text_mean, image_mean, centred: bool | None = True) -> None:
         """Store one mean per modality (raw unit-vector embeddings averaged over a reference set) and, with
         ``centred`` (default True), centre every embedding from now on (see the module docstring)."""
-        import torch
-
         if text_mean is None or image_mean is None:
             raise ValueError("set_means needs both a text mean and an image mean")
         tm = torch.as_tensor(np.asarray(text_mean, dtype=np.float32)).reshape(-1)
@@ -115,8 +114,6 @@ class Embedder:
 
     def raw(self):
         """A context manager that switches centring off inside the block (to measure the gap itself)."""
-        import contextlib
-
         @contextlib.contextmanager
         def ctx():
             before = self.centred

@@ -29,8 +29,17 @@ import unicodedata
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
-from .. import fileio
+from .. import __version__, fileio
+from ..garments.frame import frame
+from ..latent.space import LatentSpace
+from .embedder import check_identity
+from .factory import load_embedder
+from .images import square_resize, to_rgb
+from .map_net import check_latent, latent_identity
+from .mapping import load_mapping
+from .renders import BODY_CENTRE, BODY_HALF, render_maps
 
 #: Longest accepted prompt, characters (the text tower reads at most 128 tokens; garment prompts are a line).
 MAX_PROMPT_CHARS = 500
@@ -74,8 +83,6 @@ class Text2Garment:
     def __init__(self, mapping, embedder, space):
         self.mapping = mapping.check(embedder, space)
         self.embedder, self.space = embedder, space
-        from .map_net import latent_identity
-
         self.latent_id = latent_identity(space)
 
     @classmethod
@@ -83,12 +90,6 @@ class Text2Garment:
         """Open the models: ``mapping`` a model file / run folder / None (the shipped one); ``embedder`` a backend
         name (default: the one the mapping was trained with) and its ``embedder_weights``; ``latent`` a run folder,
         a model file or "pretrained" (default: what the mapping was trained against, when it still exists)."""
-        from ..latent.space import LatentSpace
-        from .embedder import check_identity
-        from .factory import load_embedder
-        from .map_net import check_latent
-        from .mapping import load_mapping
-
         m = load_mapping(mapping)
         what = m.name
         if latent is None:
@@ -133,8 +134,6 @@ class Text2Garment:
 
     def record(self, z, **extra) -> dict:
         """What garment.json holds: the latent and the identities of the three models."""
-        from .. import __version__
-
         return {"latent": [float(x) for x in np.asarray(z, np.float64)], "embedder": self.embedder.identity(),
                 "mapping": self.mapping.identity(), "latent_model": dict(self.latent_id),
                 "package_version": __version__, **extra}
@@ -145,8 +144,6 @@ def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 1
     """A flat-shaded (size, size, 3) uint8 view of ``mesh`` on white, framed on the body (1.9 m window), with the
     numpy rasteriser of the renders (no GL needed).  ``face_colours`` (F, 3) colours each face (e.g. the two parts
     of a composition) instead of the single ``colour``."""
-    from .renders import render_maps
-
     maps = render_maps(mesh, azimuth=azimuth, size=size, framing="body")
     img = np.full((size, size, 3), 255, np.uint8)
     if maps.mask.any():
@@ -168,15 +165,8 @@ LANDMARKS = ("shoulder_y", "waist_y", "knee_y", "ankle_y")
 def preview_image(mesh, title: str, picture=None, size: int = 256, face_colours=None) -> np.ndarray:
     """front | side | back views (and the input ``picture`` first, when given) under a one-line title, with faint
     lines at the shoulder, waist, knee and ankle heights of the canonical body."""
-    from PIL import Image, ImageDraw
-
-    from ..garments.frame import frame
-    from .renders import BODY_CENTRE, BODY_HALF
-
     panels = []
     if picture is not None:
-        from .images import square_resize, to_rgb
-
         panels.append(square_resize(to_rgb(picture), size))
     views = [shaded_view(mesh, az, size, face_colours=face_colours) for az in (0.0, 90.0, 180.0)]
     fr, x0 = frame(), size * len(panels)

@@ -13,6 +13,8 @@ import os
 from pathlib import Path
 
 import numpy as np
+import torch
+from PIL import Image, UnidentifiedImageError
 
 #: Smallest accepted image side, pixels.
 MIN_SIDE = 8
@@ -30,8 +32,6 @@ def _check_size(h: int, w: int, what: str) -> None:
 
 def load_image(path) -> np.ndarray:
     """Read an image file as an (H, W, 3) uint8 RGB array on white (see the module docstring)."""
-    from PIL import Image, UnidentifiedImageError
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"image {path} does not exist")
@@ -48,8 +48,6 @@ def load_image(path) -> np.ndarray:
 
 def to_rgb(image) -> np.ndarray:
     """An image (array or PIL) as (H, W, 3) uint8 RGB, alpha composited on white; sizes are checked."""
-    from PIL import Image
-
     if isinstance(image, (str, os.PathLike)):
         return load_image(image)
     if isinstance(image, Image.Image):
@@ -75,8 +73,6 @@ def to_rgb(image) -> np.ndarray:
 
 def square_resize(rgb: np.ndarray, size: int) -> np.ndarray:
     """Pad an (H, W, 3) uint8 image to a square with white (centred), then resize to (size, size, 3)."""
-    from PIL import Image
-
     h, w = rgb.shape[:2]
     side = max(h, w)
     if h != w:
@@ -91,8 +87,6 @@ def square_resize(rgb: np.ndarray, size: int) -> np.ndarray:
 
 def images_to_tensor(images, size: int):
     """A list of images (arrays, PIL images or paths) as a float32 tensor (N, 3, size, size) in [0, 1]."""
-    import torch
-
     if isinstance(images, np.ndarray) and images.ndim == 4:
         images = list(images)
     if not isinstance(images, (list, tuple)):

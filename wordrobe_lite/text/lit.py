@@ -31,9 +31,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
+import torch.nn.functional as F
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from tqdm.auto import tqdm
 
 from .. import fileio
 from ..config import EmbedderConfig, config_differences
+from ..data.dataset import derive_seed
+from ..garments import CATEGORIES, generate
+from ..garments.params import check_category
+from ..geometry.topology import boundary_loops
+from .renders import photo, photo_caption, random_view, sample_texture_prompt, sketch
+from .towers import image_tower_from_config, text_tower
 
 CHECKPOINT = "checkpoint.pt"
 CKPT_FORMAT = "wordrobe_lite.embedder_checkpoint"
@@ -53,9 +64,6 @@ PHOTO, SKETCH = 0, 1
 # ----------------------------------------------------------------------------------------------------- data
 def pool_categories(config: EmbedderConfig) -> list[str]:
     """The categories of the renders: ``config.categories`` or all 19."""
-    from ..garments import CATEGORIES
-    from ..garments.params import check_category
-
     cats = list(config.categories) or list(CATEGORIES)
     for c in cats:
         check_category(c)
@@ -64,8 +72,6 @@ def pool_categories(config: EmbedderConfig) -> list[str]:
 
 def garment_seed(seed: int, split: str, category: str, index: int) -> int:
     """Seed of garment ``index`` of ``category`` in the ``split`` pool of a run with ``seed``."""
-    from ..data.dataset import derive_seed
-
     return derive_seed(int(seed), "embedder", split, category, int(index))
 
 
@@ -73,10 +79,6 @@ def render_garment(category: str, gseed: int, n_photo: int, n_sketch: int, varia
                    tight_share: float) -> dict:
     """Renders of one garment: ``images`` (list of (S, S, 3) uint8), ``kind``, ``captions`` (lists of ``variants``
     strings) and ``prompts`` (the texture prompt of each photo, "" for sketches)."""
-    from ..garments import generate
-    from ..geometry.topology import boundary_loops
-    from .renders import photo, photo_caption, random_view, sample_texture_prompt, sketch
-
     g = generate(category, gseed)
     loops = boundary_loops(g.mesh)
     out = {"images": [], "kind": [], "captions": [], "prompts": []}
@@ -112,8 +114,6 @@ def _split_sizes(config: EmbedderConfig, split: str) -> tuple[int, int, int]:
 
 def build_shard(path, split: str, category: str, config: EmbedderConfig, seed: int, progress=None) -> Path:
     """Render and caption the garments of one category of one split and write them to ``path`` (atomic .npz)."""
-    from .towers import text_tower
-
     n_garments, n_photo, n_sketch = _split_sizes(config, split)
     images, kind, captions, prompts, garment, seeds = [], [], [], [], [], []
     for i in range(n_garments):
@@ -177,8 +177,6 @@ def data_settings(config: EmbedderConfig, seed: int) -> dict:
 def build_pool(data_dir, config: EmbedderConfig, seed: int, split: str = "train", progress: bool = False) -> Pool:
     """The ``split`` pool ("train" or "eval") in ``data_dir``: shards already there are reused, missing ones are
     rendered (see the module docstring).  A folder built with other data settings is refused (ValueError)."""
-    from tqdm.auto import tqdm
-
     if split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     data_dir = Path(data_dir)
@@ -225,9 +223,6 @@ def learning_rate(config: EmbedderConfig, step: int) -> float:
 def augment(images: np.ndarray, rng: np.random.Generator):
     """(B, S, S, 3) uint8 -> (B, 3, S, S) float tensor in [0, 1]: random scale (0.9-1.1), shift (6 %) and mirror,
     resampled bilinearly on white."""
-    import torch
-    import torch.nn.functional as F
-
     x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float() / 255.0
     b = len(images)
     s = rng.uniform(0.9, 1.1, b)
@@ -248,9 +243,6 @@ def sample_batch(pool: Pool, by_garment: list, batch_size: int, rng: np.random.G
 
 def info_nce(z, t, logit_scale):
     """CLIP's symmetric InfoNCE loss of matched unit embeddings z (images) and t (texts), and the batch accuracy."""
-    import torch
-    import torch.nn.functional as F
-
     logits = logit_scale.exp() * z @ t.T
     labels = torch.arange(len(z))
     loss = 0.5 * (F.cross_entropy(logits, labels) + F.cross_entropy(logits.T, labels))
@@ -260,8 +252,6 @@ def info_nce(z, t, logit_scale):
 
 def modality_means(tower, pool: Pool, batch_size: int = 256) -> dict:
     """Means of the raw unit embeddings of all renders (image tower, eval mode) and of all captions (text tower)."""
-    import torch
-
     tower.eval()
     with torch.no_grad():
         z = torch.cat([tower(torch.from_numpy(pool.images[i:i + batch_size]).permute(0, 3, 1, 2).float() / 255.0)
@@ -281,9 +271,6 @@ def _save(out: Path, state: dict) -> None:
 
 def plot_curve(history: list[dict], path) -> Path:
     """The InfoNCE loss and the batch retrieval accuracy per step, as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     steps = [r for r in history if r.get("event") == "step"]
     fig = Figure(figsize=(7, 3.2), dpi=100)
     FigureCanvasAgg(fig)
@@ -315,11 +302,6 @@ def train_embedder(out, config: EmbedderConfig | None = None, seed: int = 0, res
     share it.  ``resume=True`` continues the run in ``out`` from its last checkpoint (``steps`` may be raised).
     ``callbacks``: functions ``f(step, record)`` called after every step.  Returns the checkpoint path.
     """
-    import torch
-    from tqdm.auto import tqdm
-
-    from .towers import image_tower_from_config
-
     config = config or EmbedderConfig.default()
     out = Path(out)
     state = None

@@ -26,9 +26,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
+import torch.nn.functional as F
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from tqdm.auto import tqdm
 
 from .. import fileio
 from ..config import MappingConfig, config_differences
+from ..latent.space import LatentSpace
+from .factory import load_embedder
+from .lit import learning_rate as lit_rate
+from .map_net import build_network
+from .pairs import build_pairs, default_pairs_dir, template_prompt, texture_generator, textured_render
+from .renders import random_view
 
 CHECKPOINT = "checkpoint.pt"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
@@ -39,15 +50,11 @@ RESUMABLE_FIELDS = ("steps", "checkpoint_every", "eval_every")
 
 def learning_rate(config: MappingConfig, step: int) -> float:
     """Linear warm-up, then cosine from lr to lr * lr_final (the schedule of `wordrobe_lite.text.lit`)."""
-    from .lit import learning_rate as lit_rate
-
     return lit_rate(config, step)
 
 
 def mapping_loss(pred, target, loss: str = "l1", cos_weight: float = 1.0):
     """The training loss between standardised predictions and targets (B, L): "l1", "l2" or "l1_cos"."""
-    import torch.nn.functional as F
-
     if loss == "l1":
         return F.l1_loss(pred, target)
     if loss == "l2":
@@ -77,8 +84,6 @@ def sample_batch(train, config: MappingConfig, rng: np.random.Generator):
 
 def evaluate(net, held_out, train_mean) -> dict:
     """MSEs on the held-out garments in latent units (module docstring) and their counts."""
-    import torch
-
     if len(held_out) == 0:
         return {"n_garments": 0, "mse_image": None, "mse_text": None, "mse_const": None}
     G, V, D = held_out.psi.shape
@@ -107,9 +112,6 @@ def _save(out: Path, state: dict) -> None:
 
 def plot_curve(history: list[dict], path) -> Path:
     """Training loss per step and the held-out MSEs at each evaluation, as a PNG (atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     steps = [r for r in history if r.get("event") == "step"]
     evals = [r for r in history if r.get("event") == "eval" and r.get("mse_image") is not None]
     fig = Figure(figsize=(7, 3.2), dpi=100)
@@ -145,11 +147,6 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
     (their key and identities) and every other config field must be the same.  ``callbacks``: functions
     ``f(step, record)`` called after every step.  Returns the checkpoint path.
     """
-    import torch
-    from tqdm.auto import tqdm
-
-    from .map_net import build_network
-
     config = config or MappingConfig.default()
     out = Path(out)
     train, held = pairs.train(), pairs.held_out()
@@ -233,9 +230,6 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
 
 def open_models(latent="pretrained", embedder: str = "minilm-lit", embedder_weights=None):
     """(LatentSpace, Embedder) by the names ``wordrobe train mapping`` takes."""
-    from ..latent.space import LatentSpace
-    from .factory import load_embedder
-
     space = LatentSpace.pretrained() if latent in (None, "pretrained") else LatentSpace.load(latent)
     kwargs = {}
     if embedder_weights is not None:
@@ -251,8 +245,6 @@ def train_from_models(out, latent="pretrained", embedder: str = "minilm-lit", em
     ``pairs_dir`` defaults to `wordrobe_lite.text.pairs.default_pairs_dir` (shared by runs with the same render
     settings, so that retraining against a new latent model re-encodes cached renders instead of re-rendering).
     """
-    from .pairs import build_pairs, default_pairs_dir
-
     config = config or MappingConfig.default()
     space, emb = open_models(latent, embedder, embedder_weights)
     pairs_dir = Path(pairs_dir) if pairs_dir else default_pairs_dir(config, seed, data_dir)
@@ -263,8 +255,6 @@ def train_from_models(out, latent="pretrained", embedder: str = "minilm-lit", em
 def pairs_for_mapping(mapping, embedder, space, pairs_dir=None, progress: bool = False):
     """The pairs a `wordrobe_lite.text.mapping.Mapping` was trained on (rebuilt from its recorded render settings;
     cached renders are reused), embedded with ``embedder`` and encoded by ``space``."""
-    from .pairs import build_pairs, default_pairs_dir
-
     settings = dict((mapping.info.get("pairs") or {}).get("settings") or {})
     if not settings:
         raise ValueError(f"{mapping.source} records no pairs settings; it was not trained by `wordrobe train mapping`")
@@ -285,11 +275,6 @@ def fresh_garment_mse(t2g, meshes, views: int = 2, seed: int = 0, image_size: in
     (`LatentSpace.encode`).  Returns ``{"mse_image", "mse_const", "n_garments", "n_renders"}`` in latent units;
     ``mse_const`` is the mapping's own training mean as the prediction (the baseline it must beat).
     """
-    import torch
-
-    from .pairs import texture_generator, template_prompt, textured_render
-    from .renders import random_view
-
     meshes = list(meshes)
     if not meshes or int(views) < 1:
         raise ValueError("fresh_garment_mse needs at least one mesh and one view")

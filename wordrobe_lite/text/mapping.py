@@ -13,12 +13,16 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from .. import fileio
+from .. import __version__, fileio
 from ..config import MappingConfig
 from ..paths import ASSETS
+from .embedder import check_identity
 from .map_net import LatentMismatch, MLPMap, SHIP_COMMAND, build_network, check_latent
+from .map_train import CHECKPOINT, read_checkpoint
+from .onnx_export import export_onnx
 
 ASSET_FORMAT = "wordrobe_lite.mapping_asset"
 ASSET_VERSION = 1
@@ -42,8 +46,6 @@ class Mapping:
         self.seed, self.info, self.source = int(seed), dict(info or {}), str(source)
 
     def __call__(self, psi):
-        import numpy as np
-
         x = torch.as_tensor(np.asarray(psi, dtype=np.float32) if not torch.is_tensor(psi) else psi).float()
         single = x.ndim == 1
         x = x.reshape(1, -1) if single else x
@@ -62,8 +64,6 @@ class Mapping:
 
     def check(self, embedder=None, space=None) -> "Mapping":
         """Raise `EmbedderMismatch` / `LatentMismatch` unless this mapping was trained with these models."""
-        from .embedder import check_identity
-
         what = self.name
         if embedder is not None:
             check_identity(self.embedder, embedder, what=what)
@@ -96,8 +96,6 @@ def read_mapping_state(path=None) -> dict:
         path = DEFAULT_ASSET
     path = Path(path)
     if path.is_dir():
-        from .map_train import CHECKPOINT
-
         path = path / CHECKPOINT
     if not path.is_file():
         raise FileNotFoundError(f"mapping {path} not found; train one with `wordrobe train mapping --out RUN`")
@@ -112,8 +110,6 @@ def read_mapping_state(path=None) -> dict:
             raise ValueError(f"{path} has mapping-file version {state.get('version')}; this wordrobe_lite reads "
                              f"{ASSET_VERSION}")
     else:
-        from .map_train import read_checkpoint
-
         state = read_checkpoint(path)
         state = {**state, "info": {"steps": int(state["step"]), "train_s": round(float(state.get("train_s", 0.0)), 1),
                                    "result": state.get("result"), "pairs": state.get("pairs", {})}}
@@ -135,9 +131,6 @@ def load_mapping(path=None, embedder=None, space=None) -> Mapping:
 
 def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
     """Write a finished training run as a small model file (fp16 weights by default), atomically."""
-    from .. import __version__
-    from .map_train import read_checkpoint
-
     if dtype not in ("float16", "float32"):
         raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
     ckpt = read_checkpoint(run)
@@ -159,7 +152,5 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
 def export_mapping_onnx(mapping: Mapping, path) -> Path:
     """The mapping as ONNX: input ``embedding`` (N, D) float32, output ``latent`` (N, L) (`onnx_export`; a plain
     MLP, so the fast TorchScript exporter is tried first)."""
-    from .onnx_export import export_onnx
-
     return export_onnx(mapping.net, (torch.randn(2, mapping.net.in_dim),), path, input_names=("embedding",),
                        output_names=("latent",), exporter="torchscript")

@@ -18,10 +18,14 @@ import hashlib
 import io
 from pathlib import Path
 
-from .. import fileio
+import torch
+
+from .. import __version__, fileio
 from ..config import EmbedderConfig
 from ..paths import ASSETS
 from .embedder import Embedder
+from .lit import CHECKPOINT, read_checkpoint
+from .onnx_export import export_onnx
 from .towers import TEXT_DIM, image_tower_from_config, text_tower
 
 ASSET_FORMAT = "wordrobe_lite.embedder_asset"
@@ -32,8 +36,6 @@ DEFAULT_ASSET = ASSETS / "embedder_default.pt"
 
 def weights_digest(model_state: dict, means: dict | None, text_tag: str) -> str:
     """12 hex digits of SHA-256 over the float32 weights (sorted by name), the modality means and the text tower."""
-    import torch
-
     h = hashlib.sha256(text_tag.encode())
     for k in sorted(model_state):
         v = model_state[k]
@@ -91,8 +93,6 @@ class MiniLMLiT(Embedder):
 def read_weights(weights=None) -> dict:
     """``{"config", "model" (float32), "means", "logit_scale", "seed", "info", "source"}`` from a model file, a run
     folder of ``wordrobe train embedder`` or its checkpoint, or the shipped asset (None or "pretrained")."""
-    import torch
-
     if weights is None or str(weights) == "pretrained":
         path = DEFAULT_ASSET
         if not path.is_file():
@@ -101,8 +101,6 @@ def read_weights(weights=None) -> dict:
     else:
         path = Path(weights)
     if path.is_dir():
-        from .lit import CHECKPOINT
-
         path = path / CHECKPOINT
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found; train an embedder first (`wordrobe train embedder --out RUN`)")
@@ -117,8 +115,6 @@ def read_weights(weights=None) -> dict:
             raise ValueError(f"{path} has embedder-file version {state.get('version')}; this wordrobe_lite reads "
                              f"{ASSET_VERSION}")
     else:
-        from .lit import read_checkpoint
-
         state = read_checkpoint(path)
         if state.get("means") is None:
             raise ValueError(f"{path} is an unfinished training run (no modality means yet); finish it with "
@@ -132,11 +128,6 @@ def read_weights(weights=None) -> dict:
 
 def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
     """Write a finished training run as a small model file (fp16 weights by default), atomically; returns its path."""
-    import torch
-
-    from .. import __version__
-    from .lit import read_checkpoint
-
     if dtype not in ("float16", "float32"):
         raise ValueError(f"dtype must be 'float16' or 'float32', got {dtype!r}")
     ckpt = read_checkpoint(run)
@@ -160,10 +151,6 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
 def export_image_tower_onnx(embedder: MiniLMLiT, path, centred: bool | None = None) -> Path:
     """The image tower of ``embedder`` as ONNX: input ``pixels`` (N, 3, S, S) float32 in [0, 1], output ``embedding``
     (N, 384) unit vectors, centred as the embedder centres (or as ``centred`` says)."""
-    import torch
-
-    from .onnx_export import export_onnx
-
     centred = embedder.centred if centred is None else bool(centred)
     mean = embedder.image_mean if centred else None
 

@@ -16,6 +16,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import torch
 
 
 def export_onnx(module, example_inputs: tuple, path, input_names=("input",), output_names=("output",),
@@ -26,8 +27,6 @@ def export_onnx(module, example_inputs: tuple, path, input_names=("input",), out
     "torchscript"; the TorchScript exporter takes under a second for a small MLP where the dynamo one takes tens of
     seconds on a busy 2-core CPU).  Raises RuntimeError when neither exporter works.
     """
-    import torch
-
     path = Path(path)
     if path.suffix != ".onnx":
         raise ValueError(f"an ONNX file name must end in .onnx, got {path}")
@@ -87,8 +86,6 @@ def onnx_session(path):
 
 def onnx_parity(module, path, inputs: tuple) -> float:
     """Largest absolute difference between ``module(*inputs)`` and onnxruntime running ``path`` on the same inputs."""
-    import torch
-
     sess = onnx_session(path)
     feeds = {i.name: np.asarray(x.detach().cpu().numpy() if torch.is_tensor(x) else x, dtype=np.float32)
              for i, x in zip(sess.get_inputs(), inputs)}

@@ -49,9 +49,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+from tqdm.auto import tqdm
 
 from .. import fileio
 from ..config import MappingConfig
+from ..data.dataset import derive_seed, garment_seed, open_dataset
+from ..garments import CATEGORIES, generate
+from ..garments.params import check_category
+from ..geometry.mesh import sample_surface, to_network_mesh
+from ..paths import cache_dir
+from ..texture.generators import get_generator
+from .map_net import latent_identity
+from .renders import random_view, render_maps
 
 #: The paper's template prompt and its words (§3.2).
 TEMPLATE = "a garment made of {material}, with {color} colors"
@@ -84,8 +94,6 @@ def template_prompt(rng: np.random.Generator) -> tuple[str, str]:
 
 def texture_generator(backend: str = "procedural"):
     """The texture generator of the renders: procedural (shaded, on white) or the depth ControlNet."""
-    from ..texture.generators import get_generator
-
     if backend == "procedural":
         return get_generator("procedural", shaded=True, background=(255, 255, 255))
     return get_generator("controlnet")
@@ -98,10 +106,6 @@ def textured_render(mesh, template: str, prompt: str, view: dict, size: int, see
     The procedural generator gets ``prompt`` (template + palette colour) and works at ``size``; ControlNet gets the
     template itself at 512 pixels, and the result is downsampled.
     """
-    from PIL import Image
-
-    from .renders import render_maps
-
     work = size if backend == "procedural" else max(size, 512)
     maps = render_maps(mesh, size=work, **view)
     text = prompt if backend == "procedural" else template
@@ -129,8 +133,6 @@ class GarmentRef:
         """(mesh in canonical metres, captions, params) of this garment (``dataset``: the opened dataset folder of
         a dataset garment)."""
         if self.entry is None:
-            from ..garments import generate
-
             g = generate(self.category, self.seed)
             return g.mesh, list(g.captions), dict(g.params)
         return dataset.mesh(self.entry), list(self.entry.get("captions") or []), dict(self.entry.get("params") or {})
@@ -138,9 +140,6 @@ class GarmentRef:
 
 def categories_of(config: MappingConfig) -> list[str]:
     """``config.categories`` or all 19, validated."""
-    from ..garments import CATEGORIES
-    from ..garments.params import check_category
-
     cats = list(config.categories) or list(CATEGORIES)
     for c in cats:
         check_category(c)
@@ -149,8 +148,6 @@ def categories_of(config: MappingConfig) -> list[str]:
 
 def procedural_garments(config: MappingConfig, seed: int) -> dict[str, list[GarmentRef]]:
     """The procedural garments of each category (module docstring): training ones first, then held-out ones."""
-    from ..data.dataset import garment_seed
-
     out = {}
     n_train, n_test = int(config.garments_per_category), int(config.test_garments_per_category)
     for c in categories_of(config):
@@ -163,8 +160,6 @@ def dataset_garments(data_dir, config: MappingConfig, seed: int) -> dict[str, li
     """Every garment of a dataset folder by category (all its categories: ``config.categories`` only chooses the
     procedural garments), ``test_fraction`` of each category held out (chosen by a hash of ``(seed, id)``, at least
     one where a category has two or more)."""
-    from ..data.dataset import derive_seed, open_dataset
-
     ds = open_dataset(data_dir)
     out: dict[str, list[GarmentRef]] = {}
     for c in ds.categories:
@@ -200,8 +195,6 @@ def render_settings(config: MappingConfig, seed: int, data_dir=None) -> dict:
 
 def default_pairs_dir(config: MappingConfig, seed: int, data_dir=None) -> Path:
     """``$WORDROBE_CACHE/mapping_pairs/<digest of the render settings>``."""
-    from ..paths import cache_dir
-
     key = hashlib.sha256(json.dumps(render_settings(config, seed, data_dir), sort_keys=True).encode()).hexdigest()
     return cache_dir("mapping_pairs", key[:12])
 
@@ -209,11 +202,6 @@ def default_pairs_dir(config: MappingConfig, seed: int, data_dir=None) -> Path:
 def render_shard(path, refs: list[GarmentRef], config: MappingConfig, data_dir=None, generator=None,
                  progress=None) -> Path:
     """Render one category's garments (``refs``) and write ``renders/<category>.npz`` atomically."""
-    from ..geometry.mesh import sample_surface, to_network_mesh
-    from .renders import random_view
-
-    from ..data.dataset import open_dataset
-
     generator = generator or texture_generator(config.texture_backend)
     dataset = open_dataset(data_dir) if data_dir is not None else None
     V, C = int(config.views_per_garment), int(config.caption_variants)
@@ -256,8 +244,6 @@ def build_renders(pairs_dir, config: MappingConfig, seed: int, data_dir=None, pr
 
     ``on_shard(path)`` is called after each newly written shard.  A folder built with other settings is refused.
     """
-    from tqdm.auto import tqdm
-
     pairs_dir = Path(pairs_dir)
     settings = render_settings(config, seed, data_dir)
     manifest = pairs_dir / "pairs.json"
@@ -354,10 +340,6 @@ class Pairs:
 def build_pairs(pairs_dir, config: MappingConfig, seed: int, embedder, space, data_dir=None,
                 progress: bool = False, generator=None, on_shard=None) -> Pairs:
     """All pairs (module docstring): renders built or reused, then embedded and encoded (or reused)."""
-    from tqdm.auto import tqdm
-
-    from .map_net import latent_identity
-
     pairs_dir = Path(pairs_dir)
     renders = build_renders(pairs_dir, config, seed, data_dir, progress, generator, on_shard)
     latent = latent_identity(space)

@@ -23,6 +23,12 @@ types words.  This suite asks in words and measures what comes back:
 from __future__ import annotations
 
 import numpy as np
+from tqdm.auto import tqdm
+
+from ..garments.frame import frame
+from ..garments.params import FEATURES, param_space
+from ..geometry.mesh import sample_surface, to_network_mesh
+from .pairs import garment_latents
 
 #: Two paraphrases per category, in words the training captions never use (module docstring).
 CATEGORY_PROMPTS = {
@@ -69,8 +75,6 @@ ATTRIBUTES = ("hem_height", "sleeve_reach", "hood", "girth")
 
 def kind_of(category: str) -> str:
     """top, dress, skirt, pants or jumpsuit."""
-    from ..garments.params import FEATURES
-
     return FEATURES[category].kind
 
 
@@ -88,8 +92,6 @@ def geometry_measures(mesh) -> dict:
     ``hem_height`` (2nd percentile of y), ``sleeve_reach`` (99th percentile of |x|), ``hood`` (99.5th percentile
     of y minus the neck height), ``girth`` (front-to-back extent, 95th - 5th percentile of z, of the part within
     0.25 m of the body axis)."""
-    from ..garments.frame import frame
-
     v = np.asarray(mesh.vertices, np.float64)
     if len(v) == 0:
         return {a: None for a in ATTRIBUTES}
@@ -104,8 +106,6 @@ def param_measures(category: str, params: dict) -> dict:
     """The same attributes read from a garment's design parameters: ``hem_height`` (hem_y, m), ``sleeve_reach``
     (sleeve length as a share of the arm, 0 without sleeves), ``hood`` (1 or 0), ``girth`` (the position of its ease
     parameter in the category's range, 0..1)."""
-    from ..garments.params import FEATURES, param_space
-
     ft = FEATURES[category]
     ease = next((k for k in ("torso_ease", "leg_ease", "waist_ease") if k in params), None)
     girth = None
@@ -128,9 +128,6 @@ def _rank(z: np.ndarray, train_phi: np.ndarray, train_cat: np.ndarray, n_cats: i
 
 def _encode_like_pairs(space, mesh, pairs) -> np.ndarray:
     """The latent of a decoded mesh, averaged over point sets as the pairs' latents are (`pairs.garment_latents`)."""
-    from ..geometry.mesh import sample_surface, to_network_mesh
-    from .pairs import garment_latents
-
     k = int(pairs.info.get("latent_samples", 1))
     pts, _ = sample_surface(to_network_mesh(mesh), k * int(space.config.n_points), np.random.default_rng(0))
     return garment_latents(space, pts[None].astype(np.float32), k)[0]
@@ -140,8 +137,6 @@ def evaluate_prompts(mapping, embedder, space, pairs, resolution: int = 64, deco
                      progress: bool = False, keep_meshes: bool = False) -> dict:
     """The suite for one mapping (module docstring).  ``pairs``: the mapping's `Pairs` (its training garments are
     the reference).  Returns a JSON-able dict (``meshes`` too, by prompt, with ``keep_meshes``)."""
-    from tqdm.auto import tqdm
-
     train = pairs.train()
     cats = list(pairs.categories)
     n = len(cats)

@@ -20,6 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from PIL import Image, ImageDraw
+from scipy import ndimage
+
+from ..geometry.topology import boundary_loops
+from ..texture.generators.procedural import ProceduralGenerator
+from ..texture.raster import rasterize
+from ..viz.render import view_basis
 
 #: The body window of the "body" framing: centre (canonical metres) and half side.
 BODY_CENTRE = np.array([0.0, 0.93, 0.0])
@@ -64,8 +71,6 @@ class ViewMaps:
 def camera_basis(azimuth: float, elevation: float = 0.0, roll: float = 0.0):
     """(right, up, toward) of a camera at (azimuth, elevation) degrees (`viz.render.view_basis`), turned by ``roll``
     degrees about the viewing direction."""
-    from ..viz.render import view_basis
-
     right, up, toward = view_basis((float(azimuth), float(elevation)))
     a = np.radians(roll)
     return np.cos(a) * right + np.sin(a) * up, -np.sin(a) * right + np.cos(a) * up, toward
@@ -78,8 +83,6 @@ def render_maps(mesh, azimuth: float = 0.0, elevation: float = 0.0, roll: float 
     ``framing`` "body" or "tight" (``margin``: share of the garment's extent added around it); ``shift`` moves the
     window by that share of its half side (augmentation).
     """
-    from ..texture.raster import rasterize
-
     if framing not in ("body", "tight"):
         raise ValueError(f"framing must be 'body' or 'tight', got {framing!r}")
     v = np.asarray(mesh.vertices, dtype=np.float64)
@@ -174,8 +177,6 @@ def photo_caption(caption: str, texture: str, rng: np.random.Generator) -> str:
 def photo(mesh, prompt: str, view: dict, size: int = 96, seed: int = 0) -> np.ndarray:
     """A textured, shaded render (size, size, 3) uint8 of ``mesh`` on white: the procedural texture of ``prompt``
     (`wordrobe_lite.texture.generators.procedural`) evaluated on the surface points the view sees."""
-    from ..texture.generators.procedural import ProceduralGenerator
-
     maps = render_maps(mesh, size=size, **view)
     gen = ProceduralGenerator(shaded=True, background=(255, 255, 255))
     res = gen.generate(maps.depth01(), maps.mask, prompt, seed, surface=maps.positions, normals=maps.normals)
@@ -212,11 +213,6 @@ def sketch(mesh, view: dict, rng: np.random.Generator, size: int = 96, supersamp
     ``rng`` draws the line width, the jitter and the ink; ``loops`` (boundary loops of the mesh, as from
     `wordrobe_lite.geometry.topology.boundary_loops`) saves recomputing them for several views.
     """
-    from PIL import Image, ImageDraw
-    from scipy import ndimage
-
-    from ..geometry.topology import boundary_loops
-
     big = size * supersample
     maps = render_maps(mesh, size=big, **view)
     lines = _edges(maps, jump_m=max(0.03, 3 * maps.pixel_m), crease_deg=float(rng.uniform(35, 55)))

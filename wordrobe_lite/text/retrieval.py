@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import fileio
+from .lit import PHOTO, SKETCH
 
 
 def recall_at_k(sim: np.ndarray, k: int) -> float:
@@ -48,8 +49,6 @@ def _scores(img: np.ndarray, txt: np.ndarray, category: np.ndarray) -> dict:
 
 def evaluate_embedder(embedder, pool) -> dict:
     """Retrieval and modality-gap numbers of ``embedder`` on an evaluation `Pool` (see the module docstring)."""
-    from .lit import PHOTO, SKETCH
-
     out = {"embedder": embedder.identity(), "n_garments": pool.n_garments, "categories": list(pool.categories),
            "training": dict(getattr(embedder, "info", {}) or {})}
     for name, kind in (("photo", PHOTO), ("sketch", SKETCH)):

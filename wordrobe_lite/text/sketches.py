@@ -26,7 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import fileio
+from ..garments.frame import frame
 from ..paths import ASSETS
+from .images import load_image
 
 #: Folder of the shipped sketches.
 SKETCH_DIR = ASSETS / "sketches"
@@ -181,8 +184,6 @@ def check_name(name: str) -> str:
 
 def sketch_strokes(name: str) -> list[Stroke]:
     """The strokes of sketch ``name`` in canonical metres (before any wobble)."""
-    from ..garments.frame import frame
-
     return _SHAPES[check_name(name)](frame())
 
 
@@ -304,8 +305,6 @@ def sketch_path(name: str) -> Path:
 def load_sketch(name: str) -> np.ndarray:
     """The shipped sketch ``name`` as an (H, W, 3) uint8 RGB array on white (`wordrobe_lite.text.images.load_image`);
     a missing file raises FileNotFoundError naming the command that writes it."""
-    from .images import load_image
-
     path = sketch_path(name)
     if not path.is_file():
         raise FileNotFoundError(f"sketch {path} does not exist; write it with `python experiments/make_sketches.py`")
@@ -314,7 +313,5 @@ def load_sketch(name: str) -> np.ndarray:
 
 def write_sketches(out_dir=None, names=None) -> list[Path]:
     """Write the sketches (default all, into `SKETCH_DIR`) as PNGs, atomically; the same bytes on every run."""
-    from .. import fileio
-
     out = Path(SKETCH_DIR if out_dir is None else out_dir)
     return [fileio.write_png(out / f"{n}.png", draw_sketch(n)) for n in (names or SKETCHES)]

@@ -17,6 +17,7 @@ import dataclasses
 import time
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ..config import TextureConfig
 from .metrics import clip_score
@@ -44,8 +45,6 @@ def compare_methods(garments: dict, prompts=PROMPTS, *, embedder, methods=METHOD
     ``n_steps``: views of the multiview baseline (None: `TextureConfig.default().n_views`).  Returns
     ``{"rows": [one per garment, prompt and method], "summary": {method: {...}}, "time_ratio", "settings"}``.
     """
-    from tqdm.auto import tqdm
-
     prompts = list(prompts)
     if len(prompts) < 2:
         raise ValueError("compare_methods needs at least two prompts (the mismatched reference uses the others)")

@@ -14,9 +14,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from ..fileio import atomic_write_bytes, png_bytes, write_json
 from ..geometry.mesh import load_mesh as _load_mesh
+from ..viz.render import render_views
 
 def load_mesh(path):
     """Load a triangle mesh (OBJ/PLY/GLB/OFF/STL) keeping its UVs, with clear errors for bad files.
@@ -44,10 +46,6 @@ def mtl_text(material: str = "garment", texture: str = "texture.png") -> str:
 
 def preview_image(mesh, size: int = 256) -> np.ndarray:
     """Front, back, left and right views of a textured mesh side by side, labelled."""
-    from PIL import Image, ImageDraw
-
-    from ..viz.render import render_views
-
     names = ("front", "back", "left", "right")
     ims = render_views(mesh, views=names, size=size)
     canvas = Image.fromarray(np.concatenate(ims, axis=1))

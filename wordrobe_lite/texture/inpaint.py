@@ -20,6 +20,11 @@ the front and the back painted.
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt, maximum_filter, minimum_filter
+from scipy.sparse import coo_matrix, diags
+from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import spsolve
+from scipy.spatial import cKDTree
 
 
 def merge_by_position(vertices: np.ndarray, decimals: int = 7) -> np.ndarray:
@@ -34,10 +39,6 @@ def harmonic_fill(values: np.ndarray, known: np.ndarray, faces: np.ndarray, grou
 
     Vertices in a connected component without any known vertex get ``fallback`` (default: mean of known).
     """
-    from scipy.sparse import coo_matrix, diags
-    from scipy.sparse.csgraph import connected_components
-    from scipy.sparse.linalg import spsolve
-
     values = np.asarray(values, dtype=np.float64)
     nv = len(values)
     g = np.arange(nv) if groups is None else np.asarray(groups)
@@ -73,8 +74,6 @@ def harmonic_fill(values: np.ndarray, known: np.ndarray, faces: np.ndarray, grou
 
 def dilate_into_padding(texture: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """Every texel outside the charts copies its nearest chart texel (per-chart dilation into the padding)."""
-    from scipy.ndimage import distance_transform_edt
-
     if inside.all() or not inside.any():
         return texture
     _, (ii, jj) = distance_transform_edt(~inside, return_indices=True)
@@ -90,8 +89,6 @@ def nearest_fill(query_points, query_normals, points, normals, colors, k: int = 
     distance that grows with the gap.  |n . n| makes it independent of the mesh winding.  More than
     ``max_sources`` sources are subsampled (seeded).  Returns ``(colors (Q, C) float32, d_1 (Q,))``.
     """
-    from scipy.spatial import cKDTree
-
     q = np.asarray(query_points, dtype=np.float64)
     src = np.asarray(points, dtype=np.float64)
     col = np.asarray(colors, dtype=np.float32)
@@ -119,8 +116,6 @@ def _near_gaps(seen: np.ndarray, texels, reach: int = 24, border: int = 2) -> np
     of an unseen one, and the ``border`` outermost texels of every chart (where the 3D neighbours across a
     UV seam live).  Farther seen texels can only be the nearest to an unseen texel inside a large hole, and
     large holes take the harmonic fill anyway; this keeps the search small."""
-    from scipy.ndimage import maximum_filter, minimum_filter
-
     unseen = texels.inside & ~seen
     near = maximum_filter(unseen, size=2 * reach + 1) if unseen.any() else unseen
     rim = texels.inside & ~minimum_filter(texels.inside, size=2 * border + 1)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .inpaint import merge_by_position
+from .preview import render_textured
 from .project import sample_bilinear, uv_to_pixel
 
 
@@ -143,8 +144,6 @@ def clip_score(embedder, mesh, texture: np.ndarray, prompt: str, n_views: int = 
     returns ``{"score": mean cosine, "per_view": [...], "views": [...]}`` (embeddings are unit vectors, so the cosine
     is their dot product).  ``size``: render size in pixels (default: the embedder's input size).
     """
-    from .preview import render_textured
-
     uv = getattr(getattr(mesh, "visual", None), "uv", None)
     if uv is None or len(uv) != len(mesh.vertices):
         raise ValueError("clip_score needs a UV-mapped mesh (mesh.visual.uv, one UV per vertex): texture it first "

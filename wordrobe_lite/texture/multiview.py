@@ -21,6 +21,7 @@ views costs renders of every candidate (at a quarter of the view size), reported
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,8 +69,6 @@ def paint_multiview(mesh, points, normals, generator, prompt, seed, view_size=51
     Returns ``(colors (N, 3), seen (N,), label (N,) painting step or -1, per_view_colors (N, K, 3),
     per_view_weights (N, K), views [(composite, GenerationResult)], plan MultiviewPlan)``.
     """
-    import time
-
     timings = {} if timings is None else timings
     if n_views < 1:
         raise ValueError(f"the multiview baseline needs at least one view, got {n_views}")

@@ -17,6 +17,9 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import trimesh
+from PIL import Image
+from tqdm.auto import tqdm
 
 from ..config import TextureConfig
 from . import composite as _composite
@@ -24,6 +27,7 @@ from .inpaint import inpaint_texture
 from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
 from ..geometry.mesh import check_mesh as _check_mesh, face_normals
+from .generators import get_generator
 from .project import MIN_COS, blend, project, texel_map, vertex_normals
 from .uv import make_atlas
 
@@ -105,8 +109,6 @@ def resolve_generator(backend):
     """A generator object from a backend name ("procedural", "controlnet") or an object with ``generate``."""
     if hasattr(backend, "generate"):
         return backend
-    from .generators import get_generator
-
     try:
         return get_generator(backend)
     except ImportError as exc:  # e.g. the controlnet backend without diffusers, or its module missing
@@ -116,9 +118,6 @@ def resolve_generator(backend):
 
 def textured_trimesh(atlas, texture: np.ndarray):
     """A trimesh.Trimesh of the atlas with the texture as its base colour (uv + PIL image material)."""
-    import trimesh
-    from PIL import Image
-
     img = Image.fromarray(np.asarray(texture, dtype=np.uint8))
     material = trimesh.visual.material.SimpleMaterial(image=img, diffuse=[255, 255, 255, 255],
                                                       ambient=[255, 255, 255, 255], specular=[0, 0, 0, 255])
@@ -138,8 +137,6 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
     projection charts are packed ("shelf", or "xatlas": fuller, see `uv.projection_atlas`).  Same inputs and
     seed give the same texture.
     """
-    from tqdm.auto import tqdm
-
     cfg = config or TextureConfig.default()
     if resolution is not None:
         cfg = replace(cfg, resolution=int(resolution))

@@ -14,8 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from ..geometry.mesh import face_normals
+from .inpaint import merge_by_position
 from .raster import rasterize
 
 MIN_COS = 0.08      # a view sees a point *well* when it faces the camera at least this much (about 85 degrees)
@@ -48,8 +50,6 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     faces, so faces wound inconsistently (inward-facing patches) reinforce instead of cancelling; its sign
     follows the plain area-weighted normal sum where that is not zero.  Visibility only uses ``|n . v|``.
     """
-    from .inpaint import merge_by_position
-
     groups = merge_by_position(vertices)
     fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     area = np.linalg.norm(fn, axis=1)
@@ -109,8 +109,6 @@ def sample_bilinear(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, bound
 def _nearest_garment_pixel(composite):
     """Per pixel of the composite: (row, col) of the nearest pixel of the same tile that sees the garment,
     and the distance to it in pixels (0 on the garment)."""
-    from scipy.ndimage import distance_transform_edt
-
     h, w = composite.size
     ii = np.zeros((h, w), np.int64)
     jj = np.zeros((h, w), np.int64)

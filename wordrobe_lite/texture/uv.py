@@ -14,6 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
+import xatlas
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..geometry.mesh import clean
 from ..geometry.topology import face_components
@@ -40,8 +44,6 @@ class Atlas:
 
     def mesh(self, visual=None):
         """The atlas as a ``trimesh.Trimesh`` (not processed, so the UV seams are kept)."""
-        import trimesh
-
         return trimesh.Trimesh(self.vertices, self.faces, visual=visual, process=False)
 
 
@@ -154,9 +156,6 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
     on generated garments (T-shaped charts of tees leave large empty bounding boxes), but mirrors some charts
     (harmless for a colour texture, which is looked up per texel from its 3D point).
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     if pack not in ("shelf", "xatlas"):
         raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
     m = clean_mesh(mesh)
@@ -236,8 +235,6 @@ def xatlas_pack(uv: np.ndarray, faces: np.ndarray, resolution: int = 1024, paddi
     """Repack the UV charts (islands of faces sharing UV vertices) of a non-overlapping layout with xatlas'
     packer at ``resolution`` texels and ``padding`` texels between charts; returns ``(vmap, faces, uv)`` with
     ``vmap`` the input vertex of each output vertex (faces keep their order)."""
-    import xatlas
-
     atlas = xatlas.Atlas()
     atlas.add_uv_mesh(np.ascontiguousarray(uv, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.uint32))
     po = xatlas.PackOptions()
@@ -287,8 +284,6 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
 
 def _xatlas_atlas(mesh, resolution, padding, max_cost, max_iterations, reason) -> Atlas:
     """Cleaned mesh unwrapped by xatlas (chart generation + packing with padding)."""
-    import xatlas
-
     clean = clean_mesh(mesh)
     if len(clean.faces) == 0:
         raise ValueError("every face of the mesh is degenerate; nothing to unwrap")

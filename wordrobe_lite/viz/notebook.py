@@ -5,7 +5,11 @@ inside the functions, so the module imports cheaply outside Jupyter.
 """
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
+import trimesh
+
+from ..geometry.topology import boundary_loops
 
 #: vertex colour of boundary loops in `with_boundary`
 BOUNDARY_RGBA = (220, 30, 30, 255)
@@ -34,8 +38,6 @@ def show_png(path) -> None:
 
 def coloured(mesh, rgb):
     """A copy of ``mesh`` with one vertex colour (`wordrobe_lite.viz.render` keeps vertex colours)."""
-    import trimesh
-
     m = mesh.copy()
     m.visual = trimesh.visual.ColorVisuals(m, vertex_colors=np.tile([*rgb, 255], (len(m.vertices), 1)))
     return m
@@ -43,8 +45,6 @@ def coloured(mesh, rgb):
 
 def with_boundary(mesh, rgba=BOUNDARY_RGBA, base=(200, 200, 200, 255)):
     """A copy of ``mesh`` coloured ``base`` with its boundary-loop vertices in ``rgba`` (openings and cracks)."""
-    from ..geometry.topology import boundary_loops
-
     m = mesh.copy()
     col = np.tile(base, (len(m.vertices), 1)).astype(np.uint8)
     for loop in boundary_loops(m):
@@ -55,8 +55,6 @@ def with_boundary(mesh, rgba=BOUNDARY_RGBA, base=(200, 200, 200, 255)):
 
 def show_grid(images, row_labels, col_labels, title: str = "", cell: float = 1.6) -> None:
     """A grid of images ``images[row][col]`` with row and column labels (matplotlib, shown inline)."""
-    import matplotlib.pyplot as plt
-
     rows, cols = len(images), len(images[0])
     fig, ax = plt.subplots(rows, cols, figsize=(cell * cols + 0.6, cell * rows + 0.5), squeeze=False)
     for r in range(rows):

@@ -25,6 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import trimesh
+from PIL import Image, ImageDraw
+
+from ..fileio import write_png
+from ..geometry.mesh import check_mesh
 
 VIEW_ANGLES = {
     "front": (0.0, 0.0),
@@ -161,8 +166,6 @@ def _camera_pose(view, vf: ViewFrame) -> np.ndarray:
 
 
 def _check_mesh(mesh) -> None:
-    from ..geometry.mesh import check_mesh
-
     check_mesh(mesh, purpose="rendering")
 
 
@@ -173,8 +176,6 @@ def _scene_mesh(mesh, pyrender, toward=None):
     flipped (winding reversed): pyrender lights back faces as if unlit, so this makes the shading of an
     open garment, seen from inside or wound inwards, independent of the mesh's winding.
     """
-    import trimesh
-
     kind = getattr(mesh.visual, "kind", None)
     plain = kind in (None, "face") or (kind == "vertex" and not mesh.visual.defined)
     if plain or toward is not None:
@@ -295,8 +296,6 @@ def gallery(items, out_path, views=("front", "side"), size=192, ncols=None) -> P
 
     ``ncols`` cells per row (default: up to 4).  The file is written atomically; returns its path.
     """
-    from PIL import Image, ImageDraw
-
     items = list(items)
     if not items:
         raise ValueError("gallery needs at least one (label, mesh) item")
@@ -315,6 +314,4 @@ def gallery(items, out_path, views=("front", "side"), size=192, ncols=None) -> P
         for j, img in enumerate(render_views(mesh, views=views, size=(h, w))):
             canvas.paste(Image.fromarray(img), (x0 + j * w, y0 + label_h))
         draw.text((x0 + 4, y0 + 3), str(label), fill=(0, 0, 0))
-    from ..fileio import write_png
-
     return write_png(out_path, canvas)

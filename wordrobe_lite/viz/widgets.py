@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..fileio import png_bytes
+from ..latent import edit
+from . import render
+from .render import image_size
+
 __all__ = ["interpolation_frame", "InterpolationSlider", "interpolation_slider"]
 
 
@@ -27,8 +32,6 @@ def _check_space(space) -> None:
 
 
 def _blank(size, n_views: int) -> np.ndarray:
-    from .render import image_size
-
     h, w = image_size(size)
     img = np.full((h, w * n_views, 3), 255, np.uint8)
     img[h // 2 - 1: h // 2 + 1, :] = 200  # a thin grey rule: "decoded to nothing" rather than a missing image
@@ -43,9 +46,6 @@ def interpolation_frame(space, z_a, z_b, alpha: float, resolution: int = 64, siz
     `render.render_views`, views side by side.  A code that decodes to an empty mesh gives a white frame with
     a grey rule instead of an error, so a slider never breaks.  Introduced in notebook 02.
     """
-    from ..latent import edit
-    from . import render
-
     _check_space(space)
     views = tuple(views)
     if not views:
@@ -67,8 +67,6 @@ class InterpolationSlider:
 
     def __init__(self, space, z_a, z_b, resolution: int = 64, size=192, views=("front", "side"),
                  steps: int = 10, mode: str = "linear", continuous_update: bool = False):
-        from ..latent import edit
-
         _check_space(space)
         if int(steps) < 1:
             raise ValueError(f"steps (slider positions between the two garments, minus one) must be >= 1, got {steps}")
@@ -94,8 +92,6 @@ class InterpolationSlider:
         return self._cache[key]
 
     def _show(self, alpha: float) -> None:
-        from ..fileio import png_bytes
-
         self.image.value = png_bytes(self.frame(alpha))
         self.label.value = f"alpha = {float(alpha):.2f}: {1 - float(alpha):.0%} garment A, {float(alpha):.0%} garment B"
 

@@ -13,6 +13,8 @@ Heavy imports (torch, diffusers) happen only when the ControlNet backend is buil
 from __future__ import annotations
 
 from .base import GenerationResult, TextureGenerator, check_inputs
+from .controlnet import ControlNetGenerator
+from .procedural import ProceduralGenerator
 
 GENERATORS = ("procedural", "controlnet")
 
@@ -27,11 +29,7 @@ def get_generator(name: str = "procedural", **kwargs) -> TextureGenerator:
     """
     key = str(name).strip().lower()
     if key == "procedural":
-        from .procedural import ProceduralGenerator
-
         return ProceduralGenerator(**kwargs)
     if key == "controlnet":
-        from .controlnet import ControlNetGenerator
-
         return ControlNetGenerator(**kwargs)
     raise ValueError(f"unknown texture generator {name!r}; choose one of {', '.join(GENERATORS)}")

@@ -24,6 +24,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import torch
+from PIL import Image
 
 from .base import GenerationResult, check_inputs
 
@@ -188,8 +190,6 @@ class ControlNetGenerator:
 
     # -- loading --------------------------------------------------------------------------------------
     def _device_and_dtype(self):
-        import torch
-
         device = self._device_arg
         if device == "auto":
             device = "cuda" if torch.cuda.is_available() else "cpu"
@@ -237,8 +237,6 @@ class ControlNetGenerator:
     # -- generation -----------------------------------------------------------------------------------
     def control_image(self, depth: np.ndarray, size_hw: tuple[int, int]):
         """The ControlNet condition: depth as a 3-channel PIL image, near bright, resized to size_hw."""
-        from PIL import Image
-
         img = Image.fromarray(np.clip(np.rint(depth * 255.0), 0, 255).astype(np.uint8), mode="L")
         img = img.resize((size_hw[1], size_hw[0]), Image.BILINEAR)
         return img.convert("RGB")
@@ -253,9 +251,6 @@ class ControlNetGenerator:
         `surface` and `normals` are accepted for protocol compatibility and not used.  ``ignored`` lists
         the words past the 77-token window of the text encoder (Stable Diffusion never sees them).
         """
-        import torch
-        from PIL import Image
-
         depth, mask, surface, normals, seed = check_inputs(depth, mask, prompt, seed, surface, normals)
         H, W = depth.shape
         h, w = target_size(H, W, self.resolution, self.max_side)

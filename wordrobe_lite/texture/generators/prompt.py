@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from matplotlib import colors as mcolors
 
 #: Pattern vocabulary: canonical pattern name -> words/phrases that select it.
 PATTERN_WORDS: dict[str, tuple[str, ...]] = {
@@ -163,8 +164,6 @@ class TextureSpec:
 @lru_cache(maxsize=1)
 def colour_table() -> dict[str, tuple[float, float, float]]:
     """Colour name -> RGB in [0, 1]: XKCD names (with spaces) first, then CSS4 names (no spaces)."""
-    from matplotlib import colors as mcolors
-
     table: dict[str, tuple[float, float, float]] = {}
     for name, hexcode in mcolors.XKCD_COLORS.items():
         key = " ".join(_TOKEN_RE.findall(name[len("xkcd:"):].replace("/", " ")))
