@@ -27,13 +27,13 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=3, help="garments per category (default 3)")
     ap.add_argument("--arm-angle", type=float, default=0.0, help="arm angle in degrees (0 = T-pose)")
     args = ap.parse_args()
-    garments.generate("tee", 0)                      # warm-up: imports of scikit-image, trimesh, scipy
+    garments.build_garment("tee", 0)                      # warm-up: imports of scikit-image, trimesh, scipy
     print(f"{'category':24s} {'garm/s':>7s} {'cpu g/s':>8s} {'faces':>13s} loops")
     total_wall = total_cpu = 0.0
     n = 0
     for c in garments.CATEGORIES:
         w0, c0 = time.perf_counter(), time.process_time()
-        made = [garments.generate(c, seed, arm_angle_deg=args.arm_angle) for seed in range(args.seeds)]
+        made = [garments.build_garment(c, seed, arm_angle_deg=args.arm_angle) for seed in range(args.seeds)]
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         faces = [len(g.mesh.faces) for g in made]
         loops = {len(topology.boundary_loops(g.mesh)) for g in made}

@@ -44,9 +44,9 @@ def _garment(path: str | None, target_faces: int = 20_000):
     if path:
         return load_mesh(path), path
     try:
-        from wordrobe_lite.garments import generate
+        from wordrobe_lite.garments import build_garment
 
-        return _resize(generate("tee", 0).mesh, target_faces), "generated tee (seed 0), resized, no UVs"
+        return _resize(build_garment("tee", 0).mesh, target_faces), "generated tee (seed 0), resized, no UVs"
     except ImportError:
         pass
     shared = Path(os.environ.get("WORDROBE_SHARED", Path(__file__).resolve().parents[2] / "shared"))

@@ -54,7 +54,7 @@ def _garment():
     try:
         from wordrobe_lite import garments
 
-        g = garments.generate(garments.SEEN[0], 0)
+        g = garments.build_garment(garments.SEEN[0], 0)
         return f"generated {g.category}", g.mesh
     except (ImportError, AttributeError):
         pass

@@ -70,7 +70,7 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     from wordrobe_lite.fileio import atomic_write_bytes, write_json
     from wordrobe_lite.geometry.frame import NET_SCALE
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.text.edit import edit_latent, garment_embedding
     from wordrobe_lite.text.garment import Text2Garment
     from wordrobe_lite.text.prompt_suite import geometry_measures
@@ -84,7 +84,7 @@ def main(argv=None) -> None:
         for cat in spec["categories"]:
             for i in range(args.per_category):
                 seed = args.seed + i
-                g = generate(cat, seed)
+                g = build_garment(cat, seed)
                 z = t2g.space.encode(g.mesh, seed=seed)
                 psi = garment_embedding(t2g.embedder, g.mesh, t2g.mapping.config.image_size, seed=seed)
                 base = t2g.space.decode(z, resolution=args.resolution)

@@ -105,14 +105,14 @@ def main(argv=None) -> None:
     gallery(items, args.png, views=("front", "side"), size=160, ncols=6 if args.refine else 4)
     print("overall", result["overall"])
     if args.fresh_png:
-        from wordrobe_lite.garments import generate
+        from wordrobe_lite.garments import build_garment
 
         fresh = [("tee_hood", 900_001), ("dress", 900_002), ("jumpsuit", 900_006), ("jacket_sleeveless", 900_007),
                  ("tee", 900_003), ("pants_straight_sides", 900_004), ("skirt_4_panels", 900_005),
                  ("dress_sleeveless", 900_008)]
         items = []
         for cat, seed in fresh:
-            gt = generate(cat, seed).mesh
+            gt = build_garment(cat, seed).mesh
             items += [(f"{cat} (new seed)", gt), ("encoder", space.reconstruct(gt, resolution=args.resolution))]
             if args.refine:
                 items.append((f"fitted ({args.refine} steps)", space.reconstruct(gt, resolution=args.resolution,

@@ -25,7 +25,7 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.geometry.mesh import from_network_mesh, to_network_mesh
     from wordrobe_lite.geometry.metrics import chamfer_distance, point_to_surface
     from wordrobe_lite.latent import LatentSpace
@@ -35,7 +35,7 @@ def main(argv=None) -> None:
     space = LatentSpace.pretrained() if args.model == "pretrained" else LatentSpace.load(args.model)
     items = []
     for cat, seed in FRESH:
-        gt = generate(cat, seed).mesh
+        gt = build_garment(cat, seed).mesh
         gt_n = to_network_mesh(gt)
         z = space.encode(gt)
         plain = from_network_mesh(extract_mesh(space.udf_function(z), resolution=args.resolution,

@@ -34,13 +34,13 @@ def main(argv=None) -> int:
     import torch
 
     from wordrobe_lite import fileio
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.text.factory import load_embedder
     from wordrobe_lite.texture.evaluate import compare_methods, results_markdown
 
     torch.set_num_threads(args.threads)
     emb = load_embedder(args.embedder, **({"model_dir": args.clip_weights} if args.clip_weights else {}))
-    garments = {c: generate(c, args.garment_seed).mesh for c in args.categories}
+    garments = {c: build_garment(c, args.garment_seed).mesh for c in args.categories}
     res = compare_methods(garments, embedder=emb, n_views=args.views, resolution=args.resolution, seed=args.seed,
                           progress=True)
     command = "python experiments/texture_score.py " + shlex.join(argv if argv is not None else sys.argv[1:])

@@ -91,7 +91,7 @@ def test_open_dataset_round_trip(built):
     # the mesh file is the generator's garment for that seed (rounded to the OBJ's micrometres)
     from wordrobe_lite import garments
 
-    g = garments.generate(e["category"], e["seed"])
+    g = garments.build_garment(e["category"], e["seed"])
     np.testing.assert_allclose(fine.triangles, g.mesh.triangles, atol=1e-6)
     assert ds.config == CFG.__class__(**{**CFG.__dict__, "per_category": 2})
 

@@ -31,7 +31,7 @@ SEED = 1
 @pytest.fixture(scope="module")
 def batch():
     """One garment per category (seed 1), generated once."""
-    return {c: garments.generate(c, SEED) for c in garments.CATEGORIES}
+    return {c: garments.build_garment(c, SEED) for c in garments.CATEGORIES}
 
 
 def test_category_split_matches_the_dataset():
@@ -115,14 +115,14 @@ def test_hems_and_waists_follow_the_parameters(batch):
     ys = sorted(c[1] for c in _loop_centroids(g))
     assert abs(ys[0] - g.params["hem_y"]) < 0.01
     assert abs(ys[1] - (frame().waist_y + g.params["rise"])) < 0.01
-    short = garments.generate("tee", 3, overrides={"sleeve_length": 0.25})
-    long = garments.generate("tee", 3, overrides={"sleeve_length": 1.0})
+    short = garments.build_garment("tee", 3, overrides={"sleeve_length": 0.25})
+    long = garments.build_garment("tee", 3, overrides={"sleeve_length": 1.0})
     assert max(c[0] for c in _loop_centroids(long)) > max(c[0] for c in _loop_centroids(short)) + 0.3
 
 
 def test_a_pose_lowers_the_sleeves():
-    t = garments.generate("tee", 4, overrides={"sleeve_length": 0.9})
-    a = garments.generate("tee", 4, arm_angle_deg=45.0, overrides={"sleeve_length": 0.9})
+    t = garments.build_garment("tee", 4, overrides={"sleeve_length": 0.9})
+    a = garments.build_garment("tee", 4, arm_angle_deg=45.0, overrides={"sleeve_length": 0.9})
     assert a.arm_angle_deg == 45.0
     assert len(topology.boundary_loops(a.mesh)) == 4 and topology.edge_manifold(a.mesh)
     sleeve_t = max(_loop_centroids(t), key=lambda c: c[0])
@@ -132,12 +132,12 @@ def test_a_pose_lowers_the_sleeves():
 
 
 def test_same_seed_same_mesh_and_different_seed_differs():
-    a = garments.generate("skirt_4_panels", 7)
-    b = garments.generate("skirt_4_panels", 7)
+    a = garments.build_garment("skirt_4_panels", 7)
+    b = garments.build_garment("skirt_4_panels", 7)
     assert a.mesh.vertices.tobytes() == b.mesh.vertices.tobytes()
     assert a.mesh.faces.tobytes() == b.mesh.faces.tobytes()
     assert a.params == b.params and a.captions == b.captions
-    c = garments.generate("skirt_4_panels", 8)
+    c = garments.build_garment("skirt_4_panels", 8)
     assert c.params != a.params
 
 
@@ -146,8 +146,8 @@ def test_fine_detail_is_real():
     from scipy.spatial import cKDTree
 
     base = {"pleats": 0, "fold_amplitude": 0.002, "flare": 0.1, "hem_y": 0.45}
-    flat = garments.generate("skirt_8_panels", 5, overrides=base)
-    pleated = garments.generate("skirt_8_panels", 5, overrides={**base, "pleats": 16, "pleat_depth": 0.014,
+    flat = garments.build_garment("skirt_8_panels", 5, overrides=base)
+    pleated = garments.build_garment("skirt_8_panels", 5, overrides={**base, "pleats": 16, "pleat_depth": 0.014,
                                                                  "fold_amplitude": 0.011})
     d, _ = cKDTree(flat.mesh.vertices).query(pleated.mesh.vertices)
     assert np.percentile(d, 95) > 0.008
@@ -191,17 +191,17 @@ def test_captions_are_geometric_varied_and_follow_params(batch):
 
 def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="skirt_2_panels"):
-        garments.generate("skirt_3_panels", 0)
+        garments.build_garment("skirt_3_panels", 0)
     with pytest.raises(ValueError, match="sleeve_length"):
-        garments.generate("tee", 0, overrides={"sleev_length": 0.5})
+        garments.build_garment("tee", 0, overrides={"sleev_length": 0.5})
     with pytest.raises(ValueError, match=r"\[0\.22, 1\.0\]"):
-        garments.generate("tee", 0, overrides={"sleeve_length": 3.0})
+        garments.build_garment("tee", 0, overrides={"sleeve_length": 3.0})
     with pytest.raises(ValueError, match="crew"):
-        garments.generate("tee", 0, overrides={"neckline": "turtle"})
+        garments.build_garment("tee", 0, overrides={"neckline": "turtle"})
     with pytest.raises(ValueError, match="seed"):
         garments.sample_params("tee", -1)
     with pytest.raises(ValueError, match="arm angle"):
-        garments.generate("tee", 0, arm_angle_deg=95.0)
+        garments.build_garment("tee", 0, arm_angle_deg=95.0)
 
 
 def test_body_proxy():
@@ -241,7 +241,7 @@ def test_a_part_twin_is_the_same_garment_with_the_part_added_or_removed():
     from wordrobe_lite.garments.generator import generate_twin
 
     fr = frame()
-    hooded = garments.generate("jacket_hood", 3)
+    hooded = garments.build_garment("jacket_hood", 3)
     twin = generate_twin("jacket_hood", 3, "jacket")
     assert twin.category == "jacket" and twin.seed == 3
     shared = set(hooded.params) & set(twin.params)
@@ -251,13 +251,13 @@ def test_a_part_twin_is_the_same_garment_with_the_part_added_or_removed():
     v = np.asarray(twin.mesh.vertices)
     body = v[v[:, 1] < fr.shoulder_y - 0.1]
     d = trimesh.proximity.closest_point(hooded.mesh, body[::4])[1]
-    other = trimesh.proximity.closest_point(garments.generate("jacket", 3).mesh, body[::4])[1]
+    other = trimesh.proximity.closest_point(garments.build_garment("jacket", 3).mesh, body[::4])[1]
     # ... and the body (folds included) is the hooded jacket's, far closer than the jacket of the same seed's
     assert np.percentile(d, 95) < 0.005 and np.median(other) > 3 * np.median(d)
     # and back: a twin of a jacket grows a hood; a tee's twin loses its sleeves; twins are reproducible
     assert top(generate_twin("jacket", 3, "jacket_hood").mesh) > fr.chin_y + 0.2
     half_width = lambda m: float(np.abs(m.vertices[:, 0]).max())  # noqa: E731
-    assert half_width(garments.generate("tee", 4).mesh) > 0.4 > half_width(generate_twin("tee", 4, "tee_sleeveless").mesh)
+    assert half_width(garments.build_garment("tee", 4).mesh) > 0.4 > half_width(generate_twin("tee", 4, "tee_sleeveless").mesh)
     again = generate_twin("jacket_hood", 3, "jacket")
     assert np.array_equal(again.mesh.vertices, twin.mesh.vertices) and np.array_equal(again.mesh.faces, twin.mesh.faces)
     with pytest.raises(ValueError, match="unknown garment category"):

@@ -23,7 +23,7 @@ OPTIONAL = {
 EXEMPT = {"wordrobe_lite", "wordrobe_lite.meshing.meshudf"}
 #: Lower layers first; a module may import its own layer and those below, never one above.
 LAYERS = [
-    ["paths", "config"],
+    ["paths", "config", "prompts"],
     ["geometry"],
     ["fileio"],
     ["garments", "data"],

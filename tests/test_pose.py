@@ -8,9 +8,9 @@ import pytest
 @pytest.fixture(scope="module")
 def tees():
     """One generated tee (long sleeves with seed 7) in the T-pose and in A-poses of 30 and 45 degrees."""
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
 
-    return {a: generate("tee", 7, arm_angle_deg=a).mesh for a in (0, 30, 45)}
+    return {a: build_garment("tee", 7, arm_angle_deg=a).mesh for a in (0, 30, 45)}
 
 
 def _cd(a, b):
@@ -21,7 +21,7 @@ def _cd(a, b):
 
 
 def test_the_arm_angle_of_generated_garments_is_measured(tees):
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.garments.pose import MIN_ANGLE_DEG, estimate_arm_angle
 
     assert abs(estimate_arm_angle(tees[0])) < MIN_ANGLE_DEG  # a T-pose garment is left alone
@@ -29,11 +29,11 @@ def test_the_arm_angle_of_generated_garments_is_measured(tees):
         assert abs(estimate_arm_angle(tees[a]) - a) <= 2.0
     # short flared sleeves in the T-pose (their area scores alike over many axes: the cuffs decide) stay put
     for cat, seed in (("tee", 5), ("tee_hood", 2), ("jumpsuit", 4)):
-        assert abs(estimate_arm_angle(generate(cat, seed).mesh)) < MIN_ANGLE_DEG, (cat, seed)
-        assert abs(estimate_arm_angle(generate(cat, seed, arm_angle_deg=45).mesh) - 45) <= 4.0, (cat, seed)
+        assert abs(estimate_arm_angle(build_garment(cat, seed).mesh)) < MIN_ANGLE_DEG, (cat, seed)
+        assert abs(estimate_arm_angle(build_garment(cat, seed, arm_angle_deg=45).mesh) - 45) <= 4.0, (cat, seed)
     # no sleeve past the shoulder: nothing to measure (and nothing to move)
-    assert estimate_arm_angle(generate("tee_sleeveless", 7, arm_angle_deg=45).mesh) is None
-    assert estimate_arm_angle(generate("pants_straight_sides", 7).mesh) is None
+    assert estimate_arm_angle(build_garment("tee_sleeveless", 7, arm_angle_deg=45).mesh) is None
+    assert estimate_arm_angle(build_garment("pants_straight_sides", 7).mesh) is None
 
 
 def test_raising_the_arms_gives_back_the_t_pose_garment(tees):

@@ -52,7 +52,7 @@ def baselines(pretrained_space, fakes):
 
 def _fresh_rows(space, baselines, refine: int):
     """Ground truth, reconstruction and errors of each fresh garment, plus both baselines' errors."""
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.geometry.metrics import chamfer_distance, point_to_surface
     from wordrobe_lite.latent.evaluate import reconstruction_errors
@@ -60,7 +60,7 @@ def _fresh_rows(space, baselines, refine: int):
     out = {}
     for group, garments in (("unseen", FRESH_UNSEEN), ("seen", FRESH_SEEN)):
         for cat, seed in garments:
-            gt = generate(cat, seed).mesh
+            gt = build_garment(cat, seed).mesh
             row, rec, _ = reconstruction_errors(space, gt, resolution=RESOLUTION, seed=0, n_samples=N_SAMPLES,
                                                 refine=refine)
             gt_n = to_network_mesh(gt)

@@ -230,10 +230,10 @@ def test_texture_prompts_are_understood_by_the_texture_generator():
 
 
 def test_photos_and_sketches_look_like_their_kind():
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.text.renders import photo, random_view, sketch
 
-    g = generate("skirt_4_panels", 3)
+    g = build_garment("skirt_4_panels", 3)
     rng = np.random.default_rng(1)
     ph = photo(g.mesh, "red cotton", random_view(rng, "photo", tight_share=1.0), size=64)
     sk = sketch(g.mesh, random_view(rng, "sketch", tight_share=1.0), rng, size=64)
@@ -260,7 +260,7 @@ def test_cli_train_and_evaluate_embedder(tiny_run, tmp_path, capsys):
 
 @pytest.mark.skipif(not DEFAULT_ASSET.is_file(), reason="shipped embedder weights not built yet")
 def test_shipped_embedder_finds_the_garment_a_prompt_names():
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.text.renders import photo
 
     emb = load_embedder()
@@ -268,6 +268,6 @@ def test_shipped_embedder_finds_the_garment_a_prompt_names():
     cats = {"skirt_4_panels": "a navy blue skirt", "tee": "a navy blue t-shirt",
             "pants_straight_sides": "a pair of navy blue trousers", "jacket_hood": "a navy blue hooded jacket"}
     view = {"azimuth": 0.0, "elevation": 5.0, "framing": "tight"}
-    images = [photo(generate(c, 777).mesh, "navy blue cotton", view, size=emb.image_size) for c in cats]
+    images = [photo(build_garment(c, 777).mesh, "navy blue cotton", view, size=emb.image_size) for c in cats]
     sim = emb.embed_text(list(cats.values())) @ emb.embed_image(images).T
     assert (sim.argmax(dim=1) == torch.arange(len(cats))).float().mean() >= 0.75

@@ -377,7 +377,7 @@ def test_edit_changes_only_the_top_k_dimensions_by_the_amount(small, models):
 
 
 def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small, tmp_path, capsys):
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
 
     asset = str(small[2])
     src = tmp_path / "skirt"
@@ -394,7 +394,7 @@ def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small,
     # a mesh in: encoded, and rendered for its embedding
     import trimesh
 
-    g = generate("tee", 5)
+    g = build_garment("tee", 5)
     trimesh.Trimesh(g.mesh.vertices, g.mesh.faces, process=False).export(tmp_path / "tee.obj")
     assert main(["edit", str(tmp_path / "tee.obj"), "sleeveless", "--mapping", asset, "--out", str(tmp_path / "t2"),
                  "--resolution", "24"]) == 0
@@ -482,18 +482,18 @@ def test_train_mapping_cli_on_a_dataset_folder_exports_and_resumes(fakes, models
 
 # ------------------------------------------------------------------------------------------------ evaluation
 def test_geometry_measures_order_the_attributes_of_real_garments():
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.garments.frame import frame
     from wordrobe_lite.text.prompt_suite import geometry_measures, param_measures
 
     fr = frame()
-    mini = generate("skirt_4_panels", 0, overrides={"hem_y": fr.knee_y + 0.2})
-    maxi = generate("skirt_4_panels", 0, overrides={"hem_y": fr.ankle_y + 0.08})
-    long_ = generate("tee", 0, overrides={"sleeve_length": 1.0})
-    short = generate("tee", 0, overrides={"sleeve_length": 0.25})
-    hood, plain = generate("jacket_hood", 0), generate("jacket", 0)
-    loose = generate("tee", 1, overrides={"torso_ease": 0.07})
-    fitted = generate("tee", 1, overrides={"torso_ease": 0.02})
+    mini = build_garment("skirt_4_panels", 0, overrides={"hem_y": fr.knee_y + 0.2})
+    maxi = build_garment("skirt_4_panels", 0, overrides={"hem_y": fr.ankle_y + 0.08})
+    long_ = build_garment("tee", 0, overrides={"sleeve_length": 1.0})
+    short = build_garment("tee", 0, overrides={"sleeve_length": 0.25})
+    hood, plain = build_garment("jacket_hood", 0), build_garment("jacket", 0)
+    loose = build_garment("tee", 1, overrides={"torso_ease": 0.07})
+    fitted = build_garment("tee", 1, overrides={"torso_ease": 0.02})
     g = {k: geometry_measures(v.mesh) for k, v in
          dict(mini=mini, maxi=maxi, long=long_, short=short, hood=hood, plain=plain, loose=loose, fitted=fitted).items()}
     assert g["mini"]["hem_height"] > g["maxi"]["hem_height"] + 0.2
@@ -501,7 +501,7 @@ def test_geometry_measures_order_the_attributes_of_real_garments():
     assert g["hood"]["hood"] > g["plain"]["hood"] + 0.1
     assert g["loose"]["girth"] > g["fitted"]["girth"]
     assert param_measures("jacket_hood", hood.params)["hood"] == 1 and param_measures("jacket", plain.params)["hood"] == 0
-    assert param_measures("tee_sleeveless", generate("tee_sleeveless", 0).params)["sleeve_reach"] == 0
+    assert param_measures("tee_sleeveless", build_garment("tee_sleeveless", 0).params)["sleeve_reach"] == 0
 
 
 def test_prompt_suite_paraphrases_are_not_training_captions_and_scores_have_chance(small, models):

@@ -59,7 +59,8 @@ from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
 from .geometry.mesh import clean, compact, face_areas
 from .geometry.topology import boundary_loops, face_components, n_components
-from .text.garment import Text2Garment, check_out as _check, check_prompt
+from .prompts import check_prompt
+from .text.garment import Text2Garment, check_out as _check
 from .text.images import load_image, square_resize, to_rgb
 from .texture.export import mtl_text, obj_text
 from .texture.pipeline import resolve_generator, texture_mesh

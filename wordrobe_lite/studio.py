@@ -49,8 +49,8 @@ from .generation import (
     TEXTURE_REPORT_KEYS, Result, generate, load_models, mesh_statistics, prepare_geometry, slug, texture_geometry
 )
 from .latent.edit import interpolate
+from .prompts import check_prompt
 from .text.edit import edit_latent
-from .text.garment import check_prompt
 from .texture.project import sample_bilinear
 
 #: Meshing resolution of the studio (cells along the cube side): about 2 cm voxels, a few seconds per decode.

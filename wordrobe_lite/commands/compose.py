@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..text.compose import compose_from_text, default_gap
-from ..text.garment import Text2Garment, check_out, check_prompt, write_outputs
+from ..prompts import check_prompt
+from ..text.garment import Text2Garment, check_out, write_outputs
 from . import HelpFormatter
 from .mapping import _threads, add_generation_arguments
 

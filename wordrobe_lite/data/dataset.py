@@ -174,7 +174,7 @@ def write_garment(root: Path, entry: dict, mesh, config: DataConfig, rng: np.ran
 
 def _build_job(job: dict) -> dict:
     """Generate and write one procedural garment (runs in a worker process)."""
-    g = garments.generate(job["category"], job["seed"], arm_angle_deg=job["arm_angle_deg"])
+    g = garments.build_garment(job["category"], job["seed"], arm_angle_deg=job["arm_angle_deg"])
     entry = {k: job[k] for k in ("id", "category", "group", "split", "seed", "path", "index",
                                  "arm_angle_deg", "dataset_seed", "config_digest")}
     entry.update(params=g.params, captions=list(g.captions), source="procedural")

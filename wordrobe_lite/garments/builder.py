@@ -17,7 +17,7 @@ Construction (notebook 00 walks through it):
 4. **Openings.**  A "keep" field (positive = keep) is the minimum of one function per opening: planes for
    hems and waists, a plane-plus-cylinder around the arm axis for sleeve ends and armholes, a neckline profile
    (crew / v / scoop / boat / square, front and back depth), a front slab for jackets that joins the neck
-   and hem openings into one loop, and a front window for a hood's face opening.  `generator.generate`
+   and hem openings into one loop, and a front window for a hood's face opening.  `generator.build_garment`
    extracts the level set with marching cubes and clips it with `topology.clip_by_field`.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The procedural garment generator: ``generate(category, seed) -> Garment`` (introduced in notebook 00).
+"""The procedural garment generator: ``build_garment(category, seed) -> Garment`` (introduced in notebook 00).
 
 A stand-in for the Korosteleva & Lee (2021) dataset used by WordRobe: 19 categories of open, single-layer,
 edge-manifold garment meshes in the canonical T-pose frame, each with JSON-able design parameters and
@@ -113,7 +113,7 @@ def _extract(design: builder.Design, voxel: float):
     return verts, faces
 
 
-def generate(category: str, seed: int, arm_angle_deg: float = 0.0, overrides: dict | None = None) -> Garment:
+def build_garment(category: str, seed: int, arm_angle_deg: float = 0.0, overrides: dict | None = None) -> Garment:
     """Generate one garment of ``category`` from ``seed`` (same inputs -> byte-identical mesh arrays).
 
     ``arm_angle_deg`` lowers the arms (0 = T-pose, about 45 = A-pose; sleeves follow ``frame.arm_direction``).
@@ -152,7 +152,7 @@ def generate_twin(category: str, seed: int, target: str, arm_angle_deg: float = 
 
 
 def _garment(category: str, seed: int, P: dict, fr, rng: np.random.Generator, arm_angle_deg: float) -> Garment:
-    """Build, mesh and caption one design (`generate` steps 2-5)."""
+    """Build, mesh and caption one design (`build_garment` steps 2-5)."""
     design = builder.build(category, P, fr, rng)
     v0, f0 = _extract(design, COARSE_VOXEL)
     voxel = float(np.clip(COARSE_VOXEL * np.sqrt(max(len(f0), 1) / TARGET_FACES), MIN_VOXEL, MAX_VOXEL))

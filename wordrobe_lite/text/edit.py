@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..latent.edit import top_k_dimensions
-from .garment import check_prompt
+from ..prompts import check_prompt
 from .pairs import template_prompt, texture_generator, textured_render
 
 #: Views (azimuth, degrees) of the renders `garment_embedding` embeds: front and back, as most training views.

@@ -6,9 +6,9 @@ WordRobe §3.2 at inference: the prompt's *text* embedding (or a sketch's or pho
 the three models after checking that they belong together (the mapping stores the identities of the embedder and
 the latent model it was trained with; `wordrobe_lite.text.mapping`).
 
-**Inputs.**  `check_prompt` accepts a garment description of 1 to `MAX_PROMPT_CHARS` characters.  Non-ASCII text
-is *accepted*: it is NFKC-normalised (typographic quotes and dashes, full-width letters become their plain forms)
-and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
+**Inputs.**  `wordrobe_lite.prompts.check_prompt` accepts a garment description of 1 to ``MAX_PROMPT_CHARS``
+characters.  Non-ASCII text is *accepted*: it is NFKC-normalised (typographic quotes and dashes, full-width letters
+become their plain forms) and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
 embedded text tower was only ever paired with English garment words, so such prompts are understood only as far as
 their English words go.  Control characters, and prompts without a single letter, are refused.  Images go through
 `wordrobe_lite.text.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
@@ -25,13 +25,13 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-import unicodedata
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
 from .. import __version__, fileio
+from ..prompts import check_prompt
 from ..garments.frame import frame
 from ..latent.space import LatentSpace
 from .embedder import check_identity
@@ -40,31 +40,6 @@ from .images import square_resize, to_rgb
 from .map_net import check_latent, latent_identity
 from .mapping import load_mapping
 from .renders import BODY_CENTRE, BODY_HALF, render_maps
-
-#: Longest accepted prompt, characters (the text tower reads at most 128 tokens; garment prompts are a line).
-MAX_PROMPT_CHARS = 500
-
-
-def check_prompt(prompt) -> str:
-    """The prompt, NFKC-normalised with whitespace collapsed, or a ValueError saying what is wrong with it."""
-    if not isinstance(prompt, str):
-        raise ValueError(f"a prompt is text, got {type(prompt).__name__}")
-    text = unicodedata.normalize("NFKC", prompt)
-    bad = sorted({f"U+{ord(ch):04X}" for ch in text if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co")
-                  and ch not in "\t\n\r"})
-    if bad:
-        raise ValueError(f"the prompt contains control or invisible characters ({', '.join(bad[:5])}); "
-                         "type it as plain text")
-    text = " ".join(text.split())
-    if not text:
-        raise ValueError('the prompt is empty; describe the garment, e.g. "a sleeveless knee-length dress"')
-    if len(text) > MAX_PROMPT_CHARS:
-        raise ValueError(f"the prompt has {len(text)} characters; describe the garment in at most "
-                         f"{MAX_PROMPT_CHARS} (the text tower reads only the first 128 tokens)")
-    if not any(ch.isalpha() for ch in text):
-        raise ValueError(f"the prompt {text[:40]!r} has no letters; describe the garment in words")
-    return text
-
 
 def check_out(out, overwrite: bool = False) -> Path:
     """``out`` as a Path, refused (FileExistsError) when it exists and is not an empty folder, unless

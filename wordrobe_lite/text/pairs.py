@@ -55,7 +55,7 @@ from tqdm.auto import tqdm
 from .. import fileio
 from ..config import MappingConfig
 from ..data.dataset import derive_seed, garment_seed, open_dataset
-from ..garments import CATEGORIES, generate
+from ..garments import CATEGORIES, build_garment
 from ..garments.params import check_category
 from ..geometry.mesh import sample_surface, to_network_mesh
 from ..paths import cache_dir
@@ -133,7 +133,7 @@ class GarmentRef:
         """(mesh in canonical metres, captions, params) of this garment (``dataset``: the opened dataset folder of
         a dataset garment)."""
         if self.entry is None:
-            g = generate(self.category, self.seed)
+            g = build_garment(self.category, self.seed)
             return g.mesh, list(g.captions), dict(g.params)
         return dataset.mesh(self.entry), list(self.entry.get("captions") or []), dict(self.entry.get("params") or {})
 

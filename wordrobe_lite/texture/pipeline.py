@@ -22,17 +22,17 @@ from PIL import Image
 from tqdm.auto import tqdm
 
 from ..config import TextureConfig
+from ..geometry.mesh import check_mesh as _check_mesh, face_normals
+from ..prompts import check_prompt
 from . import composite as _composite
+from .generators import get_generator
 from .inpaint import inpaint_texture
 from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
-from ..geometry.mesh import check_mesh as _check_mesh, face_normals
-from .generators import get_generator
 from .project import MIN_COS, blend, project, texel_map, vertex_normals
 from .uv import make_atlas
 
 METHODS = ("composite", "composite4", "multiview")
-MAX_PROMPT_CHARS = 1000
 
 
 @dataclass
@@ -86,18 +86,6 @@ class TextureResult:
             "cross_view_consistency": self.consistency, "timings": self.timings,
             **({"multiview": self.multiview} if self.multiview is not None else {}),
         })
-
-
-def check_prompt(prompt) -> str:
-    """Validate a text prompt (a non-empty string of reasonable length) and return it stripped."""
-    if not isinstance(prompt, str):
-        raise ValueError(f"prompt must be a string, got {type(prompt).__name__}")
-    p = " ".join(prompt.split())
-    if not p:
-        raise ValueError('the prompt is empty; describe the texture, e.g. "red and navy plaid flannel"')
-    if len(p) > MAX_PROMPT_CHARS:
-        raise ValueError(f"the prompt has {len(p)} characters; keep it under {MAX_PROMPT_CHARS}")
-    return p
 
 
 def check_mesh(mesh, max_faces: int = 500_000) -> None:
