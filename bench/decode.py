@@ -52,7 +52,7 @@ def space_for(cfg):
     from wordrobe_lite.latent.models import GarmentUDF
 
     torch.manual_seed(0)
-    model = GarmentUDF.from_config(cfg).eval()
+    model = GarmentUDF(cfg).eval()
     for m in model.modules():  # non-trivial BatchNorm statistics and CBN conditioning, as after training
         if isinstance(m, torch.nn.BatchNorm1d):
             m.running_mean.normal_(0, 0.5)

@@ -127,7 +127,7 @@ def step_times(configs: dict, rounds: int) -> dict:
     steps = {}
     for key, config in configs.items():
         torch.manual_seed(0)
-        steps[key] = _step_setup(GarmentUDF.from_config(config), config, key[1], stage_batch(config, key[1]))
+        steps[key] = _step_setup(GarmentUDF(config), config, key[1], stage_batch(config, key[1]))
     return _interleaved_best(steps, rounds)
 
 
@@ -163,9 +163,10 @@ def reference_step_times(config, module, rounds: int) -> dict:
     for stage in ("coarse", "fine"):
         batch = stage_batch(config, stage)
         torch.manual_seed(0)
-        state = GarmentUDF.from_config(config).state_dict()
+        state = GarmentUDF(config).state_dict()
         for impl, cls in (("ref", module.GarmentUDF), ("now", GarmentUDF)):
-            model = cls.from_config(config)
+            # an older models.py builds its model through from_config
+            model = cls.from_config(config) if hasattr(cls, "from_config") else cls(config)
             model.load_state_dict(state)
             steps[impl, stage] = _step_setup(model, config, stage, batch)
     return _interleaved_best(steps, rounds)
@@ -212,7 +213,7 @@ def decoding_space(config):
     from wordrobe_lite.latent.models import GarmentUDF
 
     torch.manual_seed(0)
-    model = GarmentUDF.from_config(config).eval()
+    model = GarmentUDF(config).eval()
     L = config.latent_dim
     return LatentSpace(model, config, np.zeros(L), np.eye(L), level="fine")
 

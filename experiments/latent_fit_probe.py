@@ -60,7 +60,7 @@ def train_oracle(data, cfg, steps: int, seed: int) -> list[dict]:
 
     torch.manual_seed(seed)
     ts = TrainSet(data, cfg, stages=("coarse",))
-    model = GarmentUDF.from_config(cfg)
+    model = GarmentUDF(cfg)
     codes = torch.nn.Embedding(len(ts), cfg.latent_dim)
     torch.nn.init.normal_(codes.weight, 0.0, 1.0)
     opt = torch.optim.AdamW(list(model.coarse.parameters()) + list(codes.parameters()), lr=cfg.lr,

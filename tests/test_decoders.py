@@ -29,7 +29,7 @@ def _trained_like(model):
 @pytest.mark.parametrize("level", ["coarse", "fine"])
 def test_folded_cbn_matches_modules(level):
     cfg = dataclasses.replace(LatentConfig.tiny(), decoder="cbn")
-    model = _trained_like(GarmentUDF.from_config(cfg))
+    model = _trained_like(GarmentUDF(cfg))
     assert isinstance(model.coarse, UDFDecoder)
     z = torch.randn(1, cfg.latent_dim)
     q = torch.rand(1, 3000, 3) * 2 - 1
@@ -41,7 +41,7 @@ def test_folded_cbn_matches_modules(level):
 
 
 def test_folded_needs_eval_mode():
-    model = GarmentUDF.from_config(dataclasses.replace(LatentConfig.tiny(), decoder="cbn")).train()
+    model = GarmentUDF(dataclasses.replace(LatentConfig.tiny(), decoder="cbn")).train()
     with pytest.raises(RuntimeError, match="eval"):
         model.coarse.folded(torch.zeros(1, 32))
 
@@ -65,7 +65,7 @@ def test_trilinear_matches_grid_sample_and_has_second_derivative():
 def test_grid_decoder_blocked_layout_is_the_plain_grid():
     """The blocked layout the decoder queries (no interleaving copy) reads the same values as the plain grid."""
     cfg = dataclasses.replace(LatentConfig.tiny(), decoder="grid", grid_res=(16, 64))
-    dec = GarmentUDF.from_config(cfg).fine
+    dec = GarmentUDF(cfg).fine
     z = torch.randn(2, cfg.latent_dim)
     q = torch.rand(2, 300, 3) * 2.2 - 1.1                 # some outside the cube: clamped alike
     blocks, grid = dec.feature_blocks(z), dec.feature_grid(z)
@@ -77,7 +77,7 @@ def test_grid_decoder_blocked_layout_is_the_plain_grid():
 
 def test_grid_decoder_logit_function_matches_forward():
     cfg = dataclasses.replace(LatentConfig.tiny(), decoder="grid", grid_res=(16, 32))
-    model = GarmentUDF.from_config(cfg)
+    model = GarmentUDF(cfg)
     with torch.no_grad():
         for p in model.fine.fc_out.parameters():
             p.normal_(0, 0.1)

@@ -154,7 +154,7 @@ def test_ablation_switches_train_what_they_say(fakes, tmp_path):
     assert b_ref["points"].shape == b_fine["points"].shape
 
     torch.manual_seed(0)
-    init = GarmentUDF.from_config(tiny).state_dict()
+    init = GarmentUDF(tiny).state_dict()
     fine_keys = [k for k in init if k.startswith("fine.") and init[k].is_floating_point()]
     m_single = train_latent(data, tmp_path / "single", single, seed=0, progress=False)
     m_two = train_latent(data, tmp_path / "two", tiny, seed=0, progress=False)

@@ -1,6 +1,7 @@
 """Networks of the latent space: EdgeConv maths, encoder invariances, CBN decoders, train/eval BatchNorm."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -129,7 +130,7 @@ def test_cbn_starts_as_plain_batchnorm_and_conditions_on_the_latent():
 def test_fine_residual_starts_at_the_coarse_udf_and_udf_stays_in_range():
     cfg = LatentConfig.tiny()
     torch.manual_seed(0)
-    model = GarmentUDF.from_config(cfg).eval()
+    model = GarmentUDF(cfg).eval()
     z, q = torch.randn(2, cfg.latent_dim), _cloud(2, 200)
     torch.testing.assert_close(model.udf(z, q, "fine"), model.udf(z, q, "coarse"))
     u = logits_to_udf(torch.tensor([-1e4, -3.0, 0.0, 3.0, 1e4]))
@@ -145,8 +146,9 @@ def test_fine_residual_starts_at_the_coarse_udf_and_udf_stays_in_range():
 
 def test_udf_gradient_matches_finite_differences():
     torch.manual_seed(0)
-    model = GarmentUDF(latent_dim=8, k=4, encoder_widths=(8, 8), decoder_width=32, decoder_blocks=2,
-                       n_freqs=4).double().eval()
+    cfg = dataclasses.replace(LatentConfig.tiny(), latent_dim=8, k=4, encoder_widths=(8, 8), decoder_width=32,
+                              decoder_blocks=2, n_freqs=4, udf_clip=0.1, latent_norm=False, decoder="cbn", encoder_head=0)
+    model = GarmentUDF(cfg).double().eval()
     with torch.no_grad():
         for p in model.fine.parameters():
             p.normal_(0, 0.3)

@@ -231,7 +231,7 @@ def _other_latent_space(path=None):
 
     cfg = LatentConfig.tiny()
     torch.manual_seed(1)
-    model = GarmentUDF.from_config(cfg).eval()
+    model = GarmentUDF(cfg).eval()
     if path is not None:
         L = cfg.latent_dim
         torch.save({"format": "wordrobe_lite.latent_asset", "version": 1, "config": cfg.to_dict(), "seed": 0,

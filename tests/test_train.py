@@ -361,7 +361,7 @@ def test_mined_negatives_are_where_the_model_predicts_surface_with_this_garments
     torch.manual_seed(0)
     cfg = dataclasses.replace(TINY, queries_per_garment=100, hard_negatives=0, mined_negatives=30, mined_pool=600)
     ts = TrainSet(data_dir, cfg)
-    model = GarmentUDF.from_config(cfg).train()
+    model = GarmentUDF(cfg).train()
     before = _state(model)
     b = ts.batch([0, 1, 2], "coarse", seed=0, epoch=0)
     m = ts.add_mined_negatives(model, b, [0, 1, 2], "coarse", seed=0, epoch=0)

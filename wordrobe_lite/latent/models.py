@@ -1,4 +1,4 @@
-"""Networks of the garment latent space: a DGCNN point-cloud encoder and two CBN UDF decoders (notebook 01).
+"""Networks of the garment latent space: a DGCNN point-cloud encoder and two UDF decoders (notebook 01).
 
 Architecture after DrapeNet (De Luigi et al., CVPR 2023), which WordRobe (Srivastava et al., CVPR 2024) reuses:
 
@@ -8,7 +8,10 @@ Architecture after DrapeNet (De Luigi et al., CVPR 2023), which WordRobe (Srivas
 * `UDFDecoder`: NeRF positional encoding (Mildenhall et al., 2020) of the query, a residual MLP whose
   normalisation is conditional BatchNorm on the latent (`CBatchNorm`, as in Occupancy Networks), and a logit;
   ``udf = (1 - sigmoid(logit)) * udf_clip``, so the predicted UDF lies in ``[0, udf_clip]`` by construction.
-* `GarmentUDF`: encoder + coarse decoder + fine decoder.  **The fine decoder is a residual in logit space**:
+* `GridUDFDecoder` (``LatentConfig.decoder = "grid"``): the latent decoded once per garment into a small 3D
+  feature grid; each query costs a trilinear lookup and a tiny MLP (same ``(queries, z) -> logit`` contract).
+* `GarmentUDF`: encoder + coarse decoder + fine decoder (both CBN or both grid), built from a `LatentConfig`.
+  **The fine decoder is a residual in logit space**:
   ``fine_logit = coarse_logit + D_fine(x, z)`` and ``udf_fine = (1 - sigmoid(fine_logit)) * udf_clip``.
   Adding in logit space (rather than adding UDF values) keeps the fine UDF inside ``[0, udf_clip]`` whatever
   D_fine outputs, keeps the BCE loss on logits well defined, and, because the last layer of D_fine starts at
@@ -17,14 +20,13 @@ Architecture after DrapeNet (De Luigi et al., CVPR 2023), which WordRobe (Srivas
 BatchNorm everywhere uses batch statistics in ``model.train()`` and running statistics in ``model.eval()``;
 decode garments (one at a time, with query batches of any size) in eval mode, where the output of a query
 does not depend on the other queries of the batch.  All tensors are in network units (see
-`wordrobe_lite.garments.frame`).
+`wordrobe_lite.geometry.frame`).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-
 import torch
 import torch.nn.functional as F
 from scipy.spatial import cKDTree
@@ -390,37 +392,31 @@ class GarmentUDF(nn.Module):
     ``coarse_logit + fine_residual`` (see the module docstring for why the residual lives in logit space).
     """
 
-    def __init__(self, latent_dim: int = 32, k: int = 20, encoder_widths: tuple = (64, 64, 128, 256),
-                 decoder_width: int = 512, decoder_blocks: int = 5, n_freqs: int = 10, udf_clip: float = 0.1,
-                 latent_norm: bool = False, decoder: str = "cbn", grid: dict | None = None, encoder_head: int = 0):
+    def __init__(self, config):
+        """The networks of a `wordrobe_lite.config.LatentConfig`: its architecture fields ``latent_dim``, ``k``,
+        ``encoder_widths``, ``latent_norm``, ``encoder_head``, ``decoder`` ("cbn" or "grid"), ``decoder_width``,
+        ``decoder_blocks``, ``n_freqs``, ``udf_clip`` and, for grid decoders, ``grid_res``, ``grid_channels``,
+        ``grid_width``, ``grid_freqs``."""
         super().__init__()
-        self.latent_dim, self.udf_clip = int(latent_dim), float(udf_clip)
-        self.encoder = DGCNNEncoder(latent_dim, k, encoder_widths, latent_norm, encoder_head)
+        latent_dim = int(config.latent_dim)
+        self.latent_dim, self.udf_clip = latent_dim, float(config.udf_clip)
+        self.encoder = DGCNNEncoder(latent_dim, config.k, tuple(config.encoder_widths),
+                                    bool(getattr(config, "latent_norm", False)), int(getattr(config, "encoder_head", 0)))
+        decoder = getattr(config, "decoder", "cbn")
         self.decoder_kind = decoder
         if decoder == "cbn":
-            self.coarse = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs)
-            self.fine = UDFDecoder(latent_dim, decoder_width, decoder_blocks, n_freqs, zero_output=True)
+            width, blocks, n_freqs = config.decoder_width, config.decoder_blocks, config.n_freqs
+            self.coarse = UDFDecoder(latent_dim, width, blocks, n_freqs)
+            self.fine = UDFDecoder(latent_dim, width, blocks, n_freqs, zero_output=True)
         elif decoder == "grid":
-            g = dict(grid or {})
-            res = tuple(g.pop("res", (32, 32)))
-            ch = g.pop("channels", (16, 16))
+            res = tuple(config.grid_res)
+            ch = config.grid_channels
             ch = (ch, ch) if isinstance(ch, int) else tuple(ch)
+            g = {"width": config.grid_width, "n_freqs": config.grid_freqs}
             self.coarse = GridUDFDecoder(latent_dim, res[0], ch[0], **g)
             self.fine = GridUDFDecoder(latent_dim, res[1], ch[1], zero_output=True, **g)
         else:
             raise ValueError(f"decoder must be 'cbn' or 'grid', got {decoder!r}")
-
-    @classmethod
-    def from_config(cls, config) -> "GarmentUDF":
-        """Build from a `wordrobe_lite.config.LatentConfig`."""
-        decoder = getattr(config, "decoder", "cbn")
-        grid = None
-        if decoder == "grid":
-            grid = {"res": tuple(config.grid_res), "channels": config.grid_channels, "width": config.grid_width,
-                    "n_freqs": config.grid_freqs}
-        return cls(config.latent_dim, config.k, tuple(config.encoder_widths), config.decoder_width,
-                   config.decoder_blocks, config.n_freqs, config.udf_clip, bool(getattr(config, "latent_norm", False)),
-                   decoder, grid, int(getattr(config, "encoder_head", 0)))
 
     def encode(self, points: torch.Tensor) -> torch.Tensor:
         """Point clouds ``(B, N, 3)`` in network units -> latents ``(B, latent_dim)``."""
@@ -523,7 +519,7 @@ class GridUDFDecoder(nn.Module):
     NDF (Chibane et al., 2020), but driven by the global garment code alone.  ``z -> Linear -> 4^3 grid``, then
     transposed convolutions (kernel 4, stride 2) up to 16^3, then "voxel shuffle" upsamplings (kernel 2, stride
     2: one GEMM each, cheap on a CPU) up to ``grid_res``.  Per query it costs ~100x fewer FLOPs than the CBN
-    MLP, which is what makes a useful training budget fit on a 2-core CPU (issue 10, notebook 01).
+    MLP, which is what makes a useful training budget fit on a 2-core CPU (notebook 01).
     """
 
     def __init__(self, latent_dim: int = 32, grid_res: int = 32, channels: int = 16, width: int = 64,

@@ -78,7 +78,7 @@ class LatentSpace:
         written by `export_asset` (such as the shipped one)."""
         ckpt = read_model(run, map_location=device)
         config = config_from_dict(ckpt["config"])
-        model = GarmentUDF.from_config(config)
+        model = GarmentUDF(config)
         model.load_state_dict(ckpt["model"])
         model.to(device).eval()
         stats = ckpt.get("latent_stats")

@@ -448,7 +448,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
 
         # -- model, state ----------------------------------------------------------------------------------
         _seed_everything(seed)
-        model = GarmentUDF.from_config(config).to(device)
+        model = GarmentUDF(config).to(device)
         history: list[dict] = []
         completed: list[str] = []
         latent_stats = None
