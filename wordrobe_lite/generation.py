@@ -451,29 +451,49 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = tick("decode", t)
     geometry, simp = prepare_geometry(decoded, simplify_faces)
     t = tick("simplify", t)
-    tex, cfg = texture_geometry(geometry, req.texture_prompt, models.generator, req.texture_resolution, req.seed)
+    origin = {"kind": "generate", "title": req.title, "prompt": req.prompt, "geometry_prompt": req.geometry_prompt,
+              "sketch": req.sketch, "backend": models.backend, "models": models.identities(),
+              "models_load_s": round(load_s, 4)}
+    res = build_result(geometry, decoded, z, psi, req.texture_prompt, models.generator, origin, seed=req.seed,
+                       resolution=req.resolution, texture_resolution=req.texture_resolution, simplify=simp,
+                       simplify_faces=simplify_faces, timings=timings, picture=picture)
     bar.update(1)
     bar.close()
-    for k, v in tex.timings.items():
-        if k != "total":
-            timings[k] = round(v, 4)
+    return res
+
+
+def build_result(geometry, decoded, z, psi, texture_prompt: str, generator, origin: dict, *, seed: int,
+                 resolution: int, texture_resolution: int, simplify: dict, simplify_faces: int | None,
+                 timings: dict, picture=None) -> Result:
+    """The `Result` of a decoded garment: ``geometry`` (cleaned and decimated from ``decoded``) textured with
+    ``texture_prompt`` (`texture_geometry`), and its report.  `generate` and the studio both build garments here.
+
+    ``origin``: what made the garment, ``kind``, ``title``, ``prompt``, ``geometry_prompt``, ``sketch``,
+    ``backend``, ``models`` and ``models_load_s`` (and ``studio``, the operation that made it, if any);
+    ``simplify``: what `prepare_geometry` did; ``timings``: the steps before texturing (the texturing steps and
+    the total are added)."""
+    tex, cfg = texture_geometry(geometry, texture_prompt, generator, texture_resolution, seed)
+    timings = {**timings, **{k: round(v, 4) for k, v in tex.timings.items() if k != "total"}}
     timings["total"] = round(sum(timings.values()), 4)
     tr = tex.report()
+    z = np.asarray(z, np.float64)
     report = {
-        "kind": "generate", "title": req.title, "prompt": req.prompt,
-        "geometry_prompt": req.geometry_prompt, "texture_prompt": req.texture_prompt, "sketch": req.sketch,
-        "seed": req.seed, "resolution": req.resolution, "texture_resolution": req.texture_resolution,
+        "kind": origin["kind"], "title": origin["title"], "prompt": origin["prompt"],
+        "geometry_prompt": origin["geometry_prompt"], "texture_prompt": texture_prompt, "sketch": origin["sketch"],
+        "seed": int(seed), "resolution": int(resolution), "texture_resolution": int(texture_resolution),
         "composite_size": [int(cfg.view_size), 2 * int(cfg.view_size)],
-        "backend": models.backend, "models": models.identities(),
+        "backend": origin["backend"], "models": origin["models"],
         "mesh": {**mesh_statistics(geometry), "textured_vertices": int(len(tex.mesh.vertices)),
-                 "simplify": {**simp, "max_faces": None if simplify_faces is None else int(simplify_faces),
+                 "simplify": {**simplify, "max_faces": None if simplify_faces is None else int(simplify_faces),
                               "min_component_share": MIN_COMPONENT_SHARE}},
         "texture": {k: tr[k] for k in TEXTURE_REPORT_KEYS},
         "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
-        "timings": timings, "models_load_s": round(load_s, 4),
+        "timings": timings, "models_load_s": origin["models_load_s"],
     }
-    return Result(tex.mesh, tex.texture, z, report, psi=np.asarray(psi, np.float64), geometry=geometry,
-                  decoded=decoded, picture=picture)
+    if "studio" in origin:
+        report["studio"] = origin["studio"]
+    return Result(tex.mesh, tex.texture, z, report, psi=None if psi is None else np.asarray(psi, np.float64),
+                  geometry=geometry, decoded=decoded, picture=picture)
 
 
 # ------------------------------------------------------------------------------------------------------- batch

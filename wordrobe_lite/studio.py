@@ -45,9 +45,7 @@ import numpy as np
 
 from .config import fast_mode
 from .fileio import png_bytes
-from .generation import (
-    TEXTURE_REPORT_KEYS, Result, generate, load_models, mesh_statistics, prepare_geometry, slug, texture_geometry
-)
+from .generation import build_result, generate, load_models, prepare_geometry, slug
 from .latent.edit import interpolate
 from .prompts import check_prompt
 from .text.edit import edit_latent
@@ -161,6 +159,10 @@ def _label(result) -> str:
     return f"({op.get('description', result.title)})"
 
 
+#: What a studio garment's report keeps of its base garment's (`generation.build_result`'s ``origin``).
+ORIGIN_KEYS = ("prompt", "geometry_prompt", "sketch", "backend", "models", "models_load_s")
+
+
 class Studio:
     """The studio's state and every callback of the app (module docstring).
 
@@ -223,25 +225,15 @@ class Studio:
 
     def _textured_result(self, geometry, decoded, z, psi, texture_prompt: str, timings: dict, simp: dict,
                          studio: dict):
-        """A `Result` of ``geometry`` textured with ``texture_prompt``; its report is the base's with what
-        changed (title, texture prompt, mesh, texture, timings, the ``studio`` operation)."""
+        """A `Result` of ``geometry`` textured with ``texture_prompt`` (`generation.build_result`): its report
+        keeps the base garment's prompts and models (`ORIGIN_KEYS`) and adds the ``studio`` operation."""
         self._step("texturing", 0.7)
-        tex, cfg = texture_geometry(geometry, texture_prompt, self.models.generator, self.texture_resolution,
-                                    self.seed)
-        timings = {**timings, **{k: round(v, 4) for k, v in tex.timings.items() if k != "total"}}
-        timings["total"] = round(sum(timings.values()), 4)
-        tr = tex.report()
-        report = {**self._need_base().report, "kind": "studio", "title": studio["description"],
-                  "texture_prompt": texture_prompt, "resolution": self.resolution,
-                  "texture_resolution": self.texture_resolution,
-                  "composite_size": [int(cfg.view_size), 2 * int(cfg.view_size)],
-                  "mesh": {**mesh_statistics(geometry), "textured_vertices": int(len(tex.mesh.vertices)),
-                           "simplify": simp},
-                  "texture": {k: tr[k] for k in TEXTURE_REPORT_KEYS},
-                  "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
-                  "timings": timings, "studio": studio}
-        return Result(tex.mesh, tex.texture, np.asarray(z, np.float64), report, psi=psi, geometry=geometry,
-                      decoded=decoded)
+        base = self._need_base().report
+        origin = {**{k: base[k] for k in ORIGIN_KEYS}, "kind": "studio", "title": studio["description"],
+                  "studio": studio}
+        return build_result(geometry, decoded, z, psi, texture_prompt, self.models.generator, origin,
+                            seed=self.seed, resolution=self.resolution, texture_resolution=self.texture_resolution,
+                            simplify=simp, simplify_faces=self.simplify_faces, timings=timings)
 
     def realise(self, z, psi, studio: dict, texture_prompt: str | None = None):
         """The textured garment of latent ``z``: decoded at `resolution`, cleaned and decimated and textured as
