@@ -35,9 +35,9 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(args.threads)
-    from wordrobe_lite.text.factory import load_embedder
-    from wordrobe_lite.text.minilm_lit import export_image_tower_onnx
-    from wordrobe_lite.text.onnx_export import onnx_session
+    from wordrobe_lite.text.embedders.factory import load_embedder
+    from wordrobe_lite.text.embedders.minilm_lit import export_image_tower_onnx
+    from wordrobe_lite.text.embedders.onnx_export import onnx_session
 
     emb = load_embedder("minilm-lit", weights=args.model)
     prompts = [f"a loose knee-length dress with a v-neck in red and white gingham cotton {i}" for i in range(args.batch)]

@@ -7,7 +7,7 @@ Prints:
 * the wall time of ``wordrobe text2garment`` split by step: the text embedding of the prompt, ``MLP_map``
   (embedding -> latent) and decoding the latent with MeshUDF at ``--resolution``; the median over ``--repeats``
   different prompts after one warm-up prompt, and each step's share of the total;
-* onnxruntime against torch for the image tower and for the mapping network (`wordrobe_lite.text.onnx_export`),
+* onnxruntime against torch for the image tower and for the mapping network (`wordrobe_lite.text.embedders.onnx_export`),
   at batch 1 and 32: seconds per call (best of ``--repeats`` after a warm-up), the onnxruntime / torch speed ratio
   (above 1: onnxruntime is faster) and the largest difference between the two outputs;
 * the embedder's throughput through its public calls (``embed_text``, ``embed_image`` with the preprocessing of a
@@ -66,8 +66,8 @@ def onnx_vs_torch(t2g, repeats: int) -> list[dict]:
     import torch
 
     from wordrobe_lite.text.mapping import export_mapping_onnx
-    from wordrobe_lite.text.minilm_lit import export_image_tower_onnx
-    from wordrobe_lite.text.onnx_export import onnx_session
+    from wordrobe_lite.text.embedders.minilm_lit import export_image_tower_onnx
+    from wordrobe_lite.text.embedders.onnx_export import onnx_session
 
     emb, net = t2g.embedder, t2g.mapping.net
     s = emb.image_size
@@ -104,7 +104,7 @@ def onnx_vs_torch(t2g, repeats: int) -> list[dict]:
 
 def throughput(emb, repeats: int) -> list[dict]:
     """prompts/s of ``embed_text`` and images/s of ``embed_image`` (256 x 256 sketches, preprocessing included)."""
-    from wordrobe_lite.text.sketches import SKETCHES, load_sketch
+    from wordrobe_lite.text.embedders.sketches import SKETCHES, load_sketch
 
     pictures = [load_sketch(n) for n in SKETCHES]
     rows = []

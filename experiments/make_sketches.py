@@ -2,7 +2,7 @@
 
     python experiments/make_sketches.py [--out DIR] [--check]
 
-The drawings are code (`wordrobe_lite.text.sketches`: polylines in the canonical frame, a seeded hand's wobble);
+The drawings are code (`wordrobe_lite.text.embedders.sketches`: polylines in the canonical frame, a seeded hand's wobble);
 this script only writes them.  ``--check`` writes nothing and exits with status 1 when a shipped file differs from
 what the code draws now.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 def main(argv=None) -> int:
     from wordrobe_lite import fileio
-    from wordrobe_lite.text.sketches import SKETCH_DIR, SKETCHES, draw_sketch, write_sketches
+    from wordrobe_lite.text.embedders.sketches import SKETCH_DIR, SKETCHES, draw_sketch, write_sketches
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help=f"folder to write into (default {SKETCH_DIR})")

@@ -35,7 +35,7 @@ def main(argv=None) -> int:
 
     from wordrobe_lite import fileio
     from wordrobe_lite.garments import build_garment
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
     from wordrobe_lite.texture.evaluate import compare_methods, results_markdown
 
     torch.set_num_threads(args.threads)

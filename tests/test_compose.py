@@ -1,4 +1,4 @@
-"""Two garments worn together (`wordrobe_lite.text.compose`, ``wordrobe compose``): the merged mesh keeps both
+"""Two garments worn together (`wordrobe_lite.latent.compose`, ``wordrobe compose``): the merged mesh keeps both
 garments, the inner one stays inside the outer one where they overlap (and would not without the layering), and the
 command writes its three files or refuses bad input with nothing left behind.
 
@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from wordrobe_lite.cli import main
 from wordrobe_lite.geometry.frame import NET_CENTER, NET_SCALE
 from wordrobe_lite.geometry.mesh import sample_surface
-from wordrobe_lite.text import compose as C
+from wordrobe_lite.latent import compose as C
 
 torch.set_num_threads(1)
 

@@ -144,7 +144,7 @@ def test_geometry_and_texture_prompts_split_shape_and_texture(preloaded, models,
 
 def test_sketch_gives_the_shape_and_the_prompt_the_texture(models):
     res = G.generate("blue denim", sketch=SKETCH, resolution=RES, models=models, texture_resolution=TEX)
-    from wordrobe_lite.text.images import load_image
+    from wordrobe_lite.text.embedders.images import load_image
 
     t2g = models.garment
     assert np.allclose(res.latent, t2g.mapping(t2g.embed_picture(load_image(SKETCH))[None])[0])

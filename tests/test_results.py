@@ -77,7 +77,7 @@ def _plane(colour):
 
 @pytest.fixture(scope="module")
 def embedder():
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     return load_embedder("minilm-lit")
 
@@ -143,7 +143,7 @@ def test_seam_mask_marks_only_where_two_views_meet():
 def test_texture_score_runs_with_a_real_clip_backend(tiny_clip):
     """The CLIP score path with transformers' CLIP (a tiny random one here: the numbers mean nothing, the wiring
     does): what `experiments/texture_score.py --embedder clip --clip-weights DIR` runs."""
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
     from wordrobe_lite.texture.metrics import clip_score
 
     clip = load_embedder("clip", model_dir=tiny_clip)

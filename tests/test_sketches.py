@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from wordrobe_lite.text import sketches
-from wordrobe_lite.text.images import load_image
+from wordrobe_lite.text.embedders import sketches
+from wordrobe_lite.text.embedders.images import load_image
 
 #: Short prompts naming each sketch's garment (same order as `sketches.SKETCHES`).
 SKETCH_OF = {"tee": "a sketch of a t-shirt", "dress_sleeveless": "a sketch of a sleeveless dress",
@@ -47,7 +47,7 @@ def test_sketches_are_deterministic():
 def test_each_sketch_is_nearest_to_its_own_garment_words():
     """Measured with the shipped embedder: every sketch is top-1 among the five for both prompt sets, in both
     directions (sketch -> words and words -> sketch), by a cosine margin of 0.12 or more; 0.03 is asserted."""
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     torch.set_num_threads(1)
     emb = load_embedder("minilm-lit")

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from wordrobe_lite.config import EmbedderConfig
-from wordrobe_lite.text import lit
-from wordrobe_lite.text.embedder import EmbedderMismatch, check_identity
-from wordrobe_lite.text.factory import load_embedder
-from wordrobe_lite.text.minilm_lit import DEFAULT_ASSET, MiniLMLiT
+from wordrobe_lite.text.embedders import lit
+from wordrobe_lite.text.embedders.base import EmbedderMismatch, check_identity
+from wordrobe_lite.text.embedders.factory import load_embedder
+from wordrobe_lite.text.embedders.minilm_lit import DEFAULT_ASSET, MiniLMLiT
 
 TINY = EmbedderConfig.tiny()
 
@@ -111,7 +111,7 @@ def test_identity_is_checked_with_a_clear_error(tiny_embedder):
 
 
 def test_tiny_training_lowers_the_loss_and_retrieves_above_chance(tiny_run, tiny_embedder):
-    from wordrobe_lite.text.retrieval import evaluate_embedder
+    from wordrobe_lite.text.embedders.retrieval import evaluate_embedder
 
     ckpt = lit.read_checkpoint(tiny_run)
     losses = [r["loss"] for r in ckpt["history"]]
@@ -157,7 +157,7 @@ def test_resume_gives_the_uninterrupted_weights(tiny_run, tmp_path):
 
 
 def test_exported_model_file_is_small_and_loads_the_same(tiny_run, tiny_embedder, tmp_path):
-    from wordrobe_lite.text.minilm_lit import export_asset
+    from wordrobe_lite.text.embedders.minilm_lit import export_asset
 
     path = export_asset(tiny_run, tmp_path / "emb.pt")
     emb = load_embedder("minilm-lit", weights=path)
@@ -170,7 +170,7 @@ def test_exported_model_file_is_small_and_loads_the_same(tiny_run, tiny_embedder
 
 def test_clip_backend_loads_offline_and_embeds(tiny_clip, tmp_path, monkeypatch):
     pytest.importorskip("transformers")
-    from wordrobe_lite.text.clip import ENV_CLIP_MODEL, ClipWeightsNotFound
+    from wordrobe_lite.text.embedders.clip import ENV_CLIP_MODEL, ClipWeightsNotFound
 
     monkeypatch.delenv(ENV_CLIP_MODEL, raising=False)
     monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "empty_cache"))
@@ -200,8 +200,8 @@ def test_clip_backend_loads_offline_and_embeds(tiny_clip, tmp_path, monkeypatch)
 
 def test_onnx_image_tower_matches_torch(tiny_embedder, tmp_path):
     pytest.importorskip("onnxruntime")
-    from wordrobe_lite.text.minilm_lit import export_image_tower_onnx
-    from wordrobe_lite.text.onnx_export import onnx_parity, onnx_session
+    from wordrobe_lite.text.embedders.minilm_lit import export_image_tower_onnx
+    from wordrobe_lite.text.embedders.onnx_export import onnx_parity, onnx_session
 
     path = export_image_tower_onnx(tiny_embedder, tmp_path / "image_tower.onnx")
     sess = onnx_session(path)
@@ -219,7 +219,7 @@ def test_onnx_image_tower_matches_torch(tiny_embedder, tmp_path):
 
 
 def test_texture_prompts_are_understood_by_the_texture_generator():
-    from wordrobe_lite.text.renders import sample_texture_prompt
+    from wordrobe_lite.text.embedders.renders import sample_texture_prompt
     from wordrobe_lite.texture.generators.prompt import parse_prompt
 
     rng = np.random.default_rng(0)
@@ -231,7 +231,7 @@ def test_texture_prompts_are_understood_by_the_texture_generator():
 
 def test_photos_and_sketches_look_like_their_kind():
     from wordrobe_lite.garments import build_garment
-    from wordrobe_lite.text.renders import photo, random_view, sketch
+    from wordrobe_lite.text.embedders.renders import photo, random_view, sketch
 
     g = build_garment("skirt_4_panels", 3)
     rng = np.random.default_rng(1)
@@ -261,7 +261,7 @@ def test_cli_train_and_evaluate_embedder(tiny_run, tmp_path, capsys):
 @pytest.mark.skipif(not DEFAULT_ASSET.is_file(), reason="shipped embedder weights not built yet")
 def test_shipped_embedder_finds_the_garment_a_prompt_names():
     from wordrobe_lite.garments import build_garment
-    from wordrobe_lite.text.renders import photo
+    from wordrobe_lite.text.embedders.renders import photo
 
     emb = load_embedder()
     assert emb.identity()["name"] == "minilm-lit" and emb.centred and DEFAULT_ASSET.stat().st_size < 8_000_000

@@ -15,7 +15,7 @@ import torch
 from wordrobe_lite.cli import main
 from wordrobe_lite.config import MappingConfig
 from wordrobe_lite.text import map_net, map_train, mapping, pairs as pairs_mod
-from wordrobe_lite.text.embedder import EmbedderMismatch
+from wordrobe_lite.text.embedders.base import EmbedderMismatch
 from wordrobe_lite.text.map_net import LatentMismatch, MLPMap
 from wordrobe_lite.text.mapping import export_asset, load_mapping
 
@@ -48,7 +48,7 @@ def synthetic_pairs(n: int = 160, n_test: int = 40, dim: int = 32, latent: int =
 @pytest.fixture(scope="module")
 def models(pretrained_space):
     """The shipped latent model and embedder (the mapping under test is trained here, against them)."""
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     return pretrained_space, load_embedder("minilm-lit")
 
@@ -269,7 +269,7 @@ def test_a_mapping_refuses_another_latent_model_or_embedder(small, models, tmp_p
 def test_mapping_exports_to_onnx_with_parity(small, tmp_path):
     pytest.importorskip("onnxscript")
     pytest.importorskip("onnxruntime")
-    from wordrobe_lite.text.onnx_export import onnx_parity
+    from wordrobe_lite.text.embedders.onnx_export import onnx_parity
 
     m = load_mapping(small[2])
     path = mapping.export_mapping_onnx(m, tmp_path / "mapping.onnx")
@@ -419,13 +419,13 @@ def test_a_mapping_on_the_clip_backend_trains_and_generates_end_to_end(tiny_clip
                                                                      monkeypatch):
     """The real-backend path: pairs embedded by a (tiny, random) transformers CLIP, a mapping trained on them, and
     text2garment with it; the minilm-lit embedder is refused for this mapping."""
-    from wordrobe_lite.text.clip import ENV_CLIP_MODEL
+    from wordrobe_lite.text.embedders.clip import ENV_CLIP_MODEL
 
     monkeypatch.setenv(ENV_CLIP_MODEL, str(tiny_clip))
     cfg = dataclasses.replace(SMALL, categories=("skirt_4_panels", "tee"), garments_per_category=2, steps=20)
     run = tmp_path / "clip_run"
     space, _ = models
-    from wordrobe_lite.text.factory import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     emb = load_embedder("clip")
     p = pairs_mod.build_pairs(tmp_path / "pairs", cfg, 0, emb, space)

@@ -395,7 +395,7 @@ class TextureConfig(_Presets):
 @dataclass(frozen=True)
 class EmbedderConfig(_Presets):
     """The embedded CLIP-like embedder "minilm-lit": a locked MiniLM text tower and a small CNN image tower trained
-    to meet it (LiT, Zhai et al. 2022), on renders of procedural garments (``wordrobe_lite.text.lit``, notebook 03).
+    to meet it (LiT, Zhai et al. 2022), on renders of procedural garments (``wordrobe_lite.text.embedders.lit``, notebook 03).
 
     ``categories`` = () means all 19.  Every garment gets ``photo_views`` textured renders and ``sketch_views``
     sketch renders (random views, random texture prompts, ``caption_variants`` captions each); held-out garments

@@ -61,7 +61,7 @@ from .geometry.mesh import clean, compact, face_areas
 from .geometry.topology import boundary_loops, face_components, n_components
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
-from .text.images import load_image, square_resize, to_rgb
+from .text.embedders.images import load_image, square_resize, to_rgb
 from .texture.export import mtl_text, obj_text
 from .texture.pipeline import resolve_generator, texture_mesh
 from .texture.preview import render_textured

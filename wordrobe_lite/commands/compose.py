@@ -2,13 +2,13 @@
 
 Like ``text2garment`` (`wordrobe_lite.commands.mapping`), the command checks its inputs (both prompts, the output
 folder, the settings) before any model is loaded, and writes its folder all at once
-(`wordrobe_lite.text.garment.write_outputs`).  The layering is `wordrobe_lite.text.compose`.
+(`wordrobe_lite.text.garment.write_outputs`).  The layering is `wordrobe_lite.latent.compose`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..text.compose import compose_from_text, default_gap
+from ..latent.compose import compose_from_text, default_gap
 from ..prompts import check_prompt
 from ..text.garment import Text2Garment, check_out, write_outputs
 from . import HelpFormatter

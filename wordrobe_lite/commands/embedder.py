@@ -15,9 +15,9 @@ import torch
 
 from ..config import EmbedderConfig
 from ..paths import cache_dir
-from ..text.lit import build_pool, data_settings, read_checkpoint, train_embedder
-from ..text.minilm_lit import MiniLMLiT
-from ..text.retrieval import evaluate_embedder, results_markdown, write_results
+from ..text.embedders.lit import build_pool, data_settings, read_checkpoint, train_embedder
+from ..text.embedders.minilm_lit import MiniLMLiT
+from ..text.embedders.retrieval import evaluate_embedder, results_markdown, write_results
 from .evaluate import evaluate_subparsers
 from .train import train_subparsers
 

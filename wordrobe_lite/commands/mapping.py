@@ -19,7 +19,7 @@ from ..latent.fit import FIT_STEPS, fit_code
 from ..text.edit import check_settings, edit_latent, garment_embedding
 from ..prompts import check_prompt
 from ..text.garment import Text2Garment, check_out, read_latent, shaded_view, write_outputs
-from ..text.images import load_image
+from ..text.embedders.images import load_image
 from ..text.map_train import read_checkpoint, train_from_models
 from ..text.mapping import export_asset
 from .train import train_subparsers

@@ -1,25 +1,16 @@
-"""Text, sketches and images in one embedding space (notebook 03).
+"""Words and pictures -> garment latents (notebook 03): the embedders and the mapping.
 
-* `embedder`: the protocol (`Embedder`: ``embed_text``, ``embed_image``, ``identity``), `check_identity`;
-* `factory`: `load_embedder` ("minilm-lit", the embedded default, or "clip");
-* `images`: reading and normalising user images (any size, transparent or white background);
-* `towers`: the locked MiniLM text tower and the small CNN image tower of "minilm-lit";
-* `minilm_lit`: the "minilm-lit" backend and its model files (the shipped ``assets/embedder_default.pt``);
-* `clip`: transformers' CLIP, loaded offline;
-* `renders`: textured and sketch renders of garments with captions (the LiT training data);
-* `lit`: LiT training of the image tower against the locked text tower (``wordrobe train embedder``);
-* `retrieval`: text<->image retrieval and the modality gap (``wordrobe evaluate embedder``);
-* `onnx_export`: export to ONNX and the onnxruntime parity check;
+* `embedders`: text, sketches and images in one embedding space (the protocol, "minilm-lit" and CLIP, LiT
+  training, retrieval, renders, sketches, ONNX export);
 * `pairs`: the weak-supervision pairs of WordRobe §3.2 (template-textured renders -> ψ, garment latents φ), cached;
-* `mapping`: ``MLP_map`` (embedding -> latent), its model files (``assets/mapping_default.pt``) and identities;
+* `map_net`: ``MLP_map`` (embedding -> latent) and the identities of the models it ties;
+* `mapping`: the mapping's model files (``assets/mapping_default.pt``);
 * `map_train`: training the mapping (``wordrobe train mapping``);
 * `garment`: prompt or picture -> latent -> mesh, and the output folders of ``wordrobe text2garment`` /
   ``image2garment``;
 * `prompt_suite`: does the garment match the words (category prompts, attribute pairs);
-* `edit`: CLIP-arithmetic editing with top-k latent dimensions (``wordrobe edit``);
-* `compose`: two garments worn together, layer order handled before meshing (``wordrobe compose``);
-* `sketches`: the shipped hand-drawn-style sketches (``assets/sketches``), drawn by code.
+* `edit`: CLIP-arithmetic editing with top-k latent dimensions (``wordrobe edit``).
 
-Nothing heavy is imported with the package; import the module you use, e.g.
-``from wordrobe_lite.text.factory import load_embedder``.
+Two garments worn together (``wordrobe compose``) are `wordrobe_lite.latent.compose`.  Nothing is imported with the
+package; import the module you use, e.g. ``from wordrobe_lite.text.garment import Text2Garment``.
 """

@@ -11,7 +11,7 @@ characters.  Non-ASCII text is *accepted*: it is NFKC-normalised (typographic qu
 become their plain forms) and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
 embedded text tower was only ever paired with English garment words, so such prompts are understood only as far as
 their English words go.  Control characters, and prompts without a single letter, are refused.  Images go through
-`wordrobe_lite.text.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
+`wordrobe_lite.text.embedders.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
 
 **Outputs** (`write_outputs`): ``garment.obj`` (canonical metres), ``preview.png`` (front, side and back on the
 body's frame, beside the input picture for image2garment), ``garment.json`` (prompt or image, latent, identities
@@ -34,12 +34,12 @@ from .. import __version__, fileio
 from ..prompts import check_prompt
 from ..garments.frame import frame
 from ..latent.space import LatentSpace
-from .embedder import check_identity
-from .factory import load_embedder
-from .images import square_resize, to_rgb
+from .embedders.base import check_identity
+from .embedders.factory import load_embedder
+from .embedders.images import square_resize, to_rgb
 from .map_net import check_latent, latent_identity
 from .mapping import load_mapping
-from .renders import BODY_CENTRE, BODY_HALF, render_maps
+from .embedders.renders import BODY_CENTRE, BODY_HALF, render_maps
 
 def check_out(out, overwrite: bool = False) -> Path:
     """``out`` as a Path, refused (FileExistsError) when it exists and is not an empty folder, unless

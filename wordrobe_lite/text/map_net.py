@@ -14,7 +14,7 @@ zero, so an untrained mapping predicts the mean garment.  ``forward`` returns la
 
 **Identities.**  A mapping is tied to two models, and a model file stores both:
 
-* the embedder's identity (``Embedder.identity()``), checked with `wordrobe_lite.text.embedder.check_identity`;
+* the embedder's identity (``Embedder.identity()``), checked with `wordrobe_lite.text.embedders.base.check_identity`;
 * the latent model's identity, `latent_identity`: ``{"digest", "latent_dim", "source"}`` where ``digest`` is a
   SHA-256 (12 hex digits) over the weights and buffers (names, values rounded to float16, so a training run and the
   fp16 model file exported from it agree).  The config is left out on purpose: a field added to `LatentConfig`

@@ -35,11 +35,11 @@ from tqdm.auto import tqdm
 from .. import fileio
 from ..config import MappingConfig, config_differences
 from ..latent.space import LatentSpace
-from .factory import load_embedder
-from .lit import learning_rate as lit_rate
+from .embedders.factory import load_embedder
+from .embedders.lit import learning_rate as lit_rate
 from .map_net import build_network
 from .pairs import build_pairs, default_pairs_dir, template_prompt, texture_generator, textured_render
-from .renders import random_view
+from .embedders.renders import random_view
 
 CHECKPOINT = "checkpoint.pt"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"

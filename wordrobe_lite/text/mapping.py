@@ -19,10 +19,10 @@ import torch
 from .. import __version__, fileio
 from ..config import MappingConfig
 from ..paths import ASSETS
-from .embedder import check_identity
+from .embedders.base import check_identity
 from .map_net import LatentMismatch, MLPMap, SHIP_COMMAND, build_network, check_latent
 from .map_train import CHECKPOINT, read_checkpoint
-from .onnx_export import export_onnx
+from .embedders.onnx_export import export_onnx
 
 ASSET_FORMAT = "wordrobe_lite.mapping_asset"
 ASSET_VERSION = 1

@@ -61,7 +61,7 @@ from ..geometry.mesh import sample_surface, to_network_mesh
 from ..paths import cache_dir
 from ..texture.generators import get_generator
 from .map_net import latent_identity
-from .renders import random_view, render_maps
+from .embedders.renders import random_view, render_maps
 
 #: The paper's template prompt and its words (§3.2).
 TEMPLATE = "a garment made of {material}, with {color} colors"

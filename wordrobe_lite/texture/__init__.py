@@ -11,5 +11,5 @@ View-composited texturing after WordRobe (Srivastava et al., CVPR 2024, §3.3), 
 * `multiview`: the Text2Tex-style baseline; `metrics`: coverage, seams, cross-view consistency;
 * `pipeline.texture_mesh`: all of it in one call; `export`: OBJ/MTL/PNG, GLB, previews, report.json.
 
-Nothing is imported here, so ``import wordrobe_lite.texture`` stays cheap.
+Nothing is imported here; import the module you use.
 """

@@ -41,7 +41,7 @@ def compare_methods(garments: dict, prompts=PROMPTS, *, embedder, methods=METHOD
     """Texture every garment with every prompt by each method and score it (module docstring).
 
     ``garments``: ``{name: trimesh}``; ``embedder``: an `Embedder` with ``embed_text`` and ``embed_image`` (e.g.
-    ``wordrobe_lite.text.factory.load_embedder("minilm-lit")``);
+    ``wordrobe_lite.text.embedders.factory.load_embedder("minilm-lit")``);
     ``n_steps``: views of the multiview baseline (None: `TextureConfig.default().n_views`).  Returns
     ``{"rows": [one per garment, prompt and method], "summary": {method: {...}}, "time_ratio", "settings"}``.
     """

@@ -140,7 +140,7 @@ def clip_score(embedder, mesh, texture: np.ndarray, prompt: str, n_views: int = 
 
     ``mesh``: a UV-mapped trimesh (``mesh.visual.uv``), ``texture``: its (R, R, 3) uint8 texture.  Renders
     ``n_views`` random views (`random_views`, lit, textured, on white: `preview.render_textured`), embeds them and the
-    prompt with ``embedder`` (any `wordrobe_lite.text.embedder.Embedder`: the embedded MiniLM-LiT or real CLIP) and
+    prompt with ``embedder`` (any `wordrobe_lite.text.embedders.base.Embedder`: the embedded MiniLM-LiT or real CLIP) and
     returns ``{"score": mean cosine, "per_view": [...], "views": [...]}`` (embeddings are unit vectors, so the cosine
     is their dot product).  ``size``: render size in pixels (default: the embedder's input size).
     """

@@ -23,10 +23,10 @@ import numpy as np
 from PIL import Image, ImageDraw
 from scipy import ndimage
 
-from ..geometry.topology import boundary_loops
-from ..texture.generators.procedural import ProceduralGenerator
-from ..texture.raster import rasterize
-from ..viz.render import view_basis
+from ...geometry.topology import boundary_loops
+from ...texture.generators.procedural import ProceduralGenerator
+from ...texture.raster import rasterize
+from ...viz.render import view_basis
 
 #: The body window of the "body" framing: centre (canonical metres) and half side.
 BODY_CENTRE = np.array([0.0, 0.93, 0.0])

@@ -1,6 +1,6 @@
 """How well an embedder puts text and images in one space: retrieval and the modality gap (notebook 03).
 
-`evaluate_embedder` embeds the held-out renders of an evaluation pool (`wordrobe_lite.text.lit.build_pool`, split
+`evaluate_embedder` embeds the held-out renders of an evaluation pool (`wordrobe_lite.text.embedders.lit.build_pool`, split
 "eval": garments never seen in training, fresh views and texture prompts) and their first captions, photos and
 sketches separately, and reports:
 
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
+from ... import fileio
 from .lit import PHOTO, SKETCH
 
 

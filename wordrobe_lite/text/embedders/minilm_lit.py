@@ -20,10 +20,10 @@ from pathlib import Path
 
 import torch
 
-from .. import __version__, fileio
-from ..config import EmbedderConfig
-from ..paths import ASSETS
-from .embedder import Embedder
+from ... import __version__, fileio
+from ...config import EmbedderConfig
+from ...paths import ASSETS
+from .base import Embedder
 from .lit import CHECKPOINT, read_checkpoint
 from .onnx_export import export_onnx
 from .towers import TEXT_DIM, image_tower_from_config, text_tower

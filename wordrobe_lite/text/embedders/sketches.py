@@ -7,7 +7,7 @@ frame (`wordrobe_lite.garments.frame`: metres, Y up, T-pose with the arms along 
 the garments the models know: hems, sleeve ends and necklines sit at the body's landmarks.
 
 **Drawing** (`draw_sketch`): the strokes are framed tightly on a square canvas (as a sketch fills its paper, and as
-the "tight" sketch renders of `wordrobe_lite.text.renders` do), resampled every pixel or so and given a hand's
+the "tight" sketch renders of `wordrobe_lite.text.embedders.renders` do), resampled every pixel or so and given a hand's
 wobble: a smooth random offset across each stroke (a few low-frequency sines of seeded phase, about a pixel), a small
 random shift and turn of the whole stroke, strokes that overshoot or stop short of where they close, and a line
 width that swells and thins along the stroke (a pen's pressure) and tapers at the free ends.  The ink is rasterised
@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
-from ..garments.frame import frame
-from ..paths import ASSETS
+from ... import fileio
+from ...garments.frame import frame
+from ...paths import ASSETS
 from .images import load_image
 
 #: Folder of the shipped sketches.
@@ -303,7 +303,7 @@ def sketch_path(name: str) -> Path:
 
 
 def load_sketch(name: str) -> np.ndarray:
-    """The shipped sketch ``name`` as an (H, W, 3) uint8 RGB array on white (`wordrobe_lite.text.images.load_image`);
+    """The shipped sketch ``name`` as an (H, W, 3) uint8 RGB array on white (`wordrobe_lite.text.embedders.images.load_image`);
     a missing file raises FileNotFoundError naming the command that writes it."""
     path = sketch_path(name)
     if not path.is_file():

@@ -16,8 +16,8 @@ mapping) sees inputs from elsewhere.  An embedder may therefore hold one mean pe
 ``normalize(e - mean_of_its_modality)``, which puts both cones around the origin.  The shipped "minilm-lit" weights
 carry means measured on their training renders and captions; "clip" has none until `Embedder.set_means` is called.
 
-The backends (`wordrobe_lite.text.minilm_lit.MiniLMLiT`, `wordrobe_lite.text.clip.ClipEmbedder`) subclass
-`Embedder`; `wordrobe_lite.text.factory.load_embedder` picks one by name.
+The backends (`wordrobe_lite.text.embedders.minilm_lit.MiniLMLiT`, `wordrobe_lite.text.embedders.clip.ClipEmbedder`) subclass
+`Embedder`; `wordrobe_lite.text.embedders.factory.load_embedder` picks one by name.
 """
 from __future__ import annotations
 

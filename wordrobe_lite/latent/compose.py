@@ -69,8 +69,8 @@ from ..garments.body import body_sdf
 from ..geometry.frame import NET_CENTER, NET_SCALE
 from ..geometry.mesh import from_network_mesh
 from ..geometry.topology import drop_small_parts
-from ..latent.space import MIN_PART_SHARE
 from ..meshing import extract_mesh
+from .space import MIN_PART_SHARE
 
 #: Height band (metres) where layers are resolved: mid-thigh to just below the armpits of the T-pose body.
 BAND = (0.70, 1.32)

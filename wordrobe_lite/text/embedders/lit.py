@@ -37,12 +37,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from .. import fileio
-from ..config import EmbedderConfig, config_differences
-from ..data.dataset import derive_seed
-from ..garments import CATEGORIES, build_garment as generate
-from ..garments.params import check_category
-from ..geometry.topology import boundary_loops
+from ... import fileio
+from ...config import EmbedderConfig, config_differences
+from ...data.dataset import derive_seed
+from ...garments import CATEGORIES, build_garment as generate
+from ...garments.params import check_category
+from ...geometry.topology import boundary_loops
 from .renders import photo, photo_caption, random_view, sample_texture_prompt, sketch
 from .towers import image_tower_from_config, text_tower
 

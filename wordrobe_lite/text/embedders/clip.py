@@ -12,7 +12,7 @@ preprocessed here, not by CLIPProcessor (whose fast image processor would pull i
 square, resized to the model's input size (bicubic) and normalised with the mean and std of the folder's
 ``preprocessor_config.json`` (CLIP's published values when it has none).  Text is tokenised with the folder's
 CLIPTokenizer, truncated at 77 tokens.  Embeddings are the projected, L2-normalised features; there are no modality
-means until `Embedder.set_means` is given some (see the modality gap in `wordrobe_lite.text.embedder`).
+means until `Embedder.set_means` is given some (see the modality gap in `wordrobe_lite.text.embedders.base`).
 """
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import torch
 
-from ..texture.generators.controlnet import hub_cache_dir
-from .embedder import Embedder
+from ...texture.generators.controlnet import hub_cache_dir
+from .base import Embedder
 
 ENV_CLIP_MODEL = "WORDROBE_CLIP_MODEL"
 DEFAULT_MODEL_ID = "openai/clip-vit-base-patch32"
