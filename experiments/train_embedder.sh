@@ -14,6 +14,6 @@ RUN=${RUN:-runs/embedder_default}
 THREADS=${THREADS:-2}
 if [ -f "$RUN/checkpoint.pt" ]; then RESUME=--resume; else RESUME=; fi
 wordrobe train embedder --out "$RUN" --preset default --seed 0 --threads "$THREADS" $RESUME
-python -c "from wordrobe_lite.text.minilm_lit import export_asset; export_asset('$RUN')"
+python -c "from wordrobe_lite.text.embedders.minilm_lit import export_asset; export_asset('$RUN')"
 wordrobe evaluate embedder pretrained --data "$RUN/data" --threads "$THREADS" --no-progress \
   --json results/embedder_default.json --md results/embedder_default.md
