@@ -403,7 +403,7 @@ TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts",
 
 def texture_geometry(geometry, prompt: str, generator, resolution: int, seed: int = 0):
     """``(TextureResult, TextureConfig)``: the composite texture of a generated (decoded, cleaned) mesh, with the
-    settings of `generate` (used by the studio too)."""
+    settings of `generate` (`build_result` textures every garment with it)."""
     # the composite needs no more pixels per view than the texture has texels (512: the generator's own size)
     cfg = replace(TextureConfig.default(), view_size=min(TextureConfig.default().view_size, resolution))
     tex = texture_mesh(geometry, prompt, backend=generator, method="composite", resolution=resolution, seed=seed,

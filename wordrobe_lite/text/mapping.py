@@ -20,7 +20,7 @@ from .. import __version__, fileio
 from ..config import MappingConfig
 from ..paths import ASSETS
 from .embedders.base import check_identity
-from .map_net import LatentMismatch, MLPMap, SHIP_COMMAND, build_network, check_latent
+from .map_net import SHIP_COMMAND, build_network, check_latent
 from .map_train import CHECKPOINT, read_checkpoint
 from .embedders.onnx_export import export_onnx
 
