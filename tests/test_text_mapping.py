@@ -14,9 +14,10 @@ import torch
 
 from wordrobe_lite.cli import main
 from wordrobe_lite.config import MappingConfig
-from wordrobe_lite.text import map_train, mapping, pairs as pairs_mod
-from wordrobe_lite.text.embedder import EmbedderMismatch
-from wordrobe_lite.text.mapping import LatentMismatch, MLPMap, export_asset, load_mapping
+from wordrobe_lite.text import map_net, map_train, mapping, pairs as pairs_mod
+from wordrobe_lite.text.embedders.base import EmbedderMismatch
+from wordrobe_lite.text.map_net import LatentMismatch, MLPMap
+from wordrobe_lite.text.mapping import export_asset, load_mapping
 
 torch.set_num_threads(1)
 
@@ -47,7 +48,7 @@ def synthetic_pairs(n: int = 160, n_test: int = 40, dim: int = 32, latent: int =
 @pytest.fixture(scope="module")
 def models(pretrained_space):
     """The shipped latent model and embedder (the mapping under test is trained here, against them)."""
-    from wordrobe_lite.text.embedder import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     return pretrained_space, load_embedder("minilm-lit")
 
@@ -230,7 +231,7 @@ def _other_latent_space(path=None):
 
     cfg = LatentConfig.tiny()
     torch.manual_seed(1)
-    model = GarmentUDF.from_config(cfg).eval()
+    model = GarmentUDF(cfg).eval()
     if path is not None:
         L = cfg.latent_dim
         torch.save({"format": "wordrobe_lite.latent_asset", "version": 1, "config": cfg.to_dict(), "seed": 0,
@@ -244,7 +245,7 @@ def test_a_mapping_refuses_another_latent_model_or_embedder(small, models, tmp_p
     space, emb = models
     _, run, asset = small
     m = load_mapping(asset, embedder=emb, space=space)
-    assert asset.stat().st_size < 200_000 and m.latent == mapping.latent_identity(space)
+    assert asset.stat().st_size < 200_000 and m.latent == map_net.latent_identity(space)
     assert m.latent["source"] == "pretrained" and m.embedder == emb.identity()
     z = m(emb.embed_text(["a skirt"]))
     assert z.shape == (1, 32)
@@ -268,7 +269,7 @@ def test_a_mapping_refuses_another_latent_model_or_embedder(small, models, tmp_p
 def test_mapping_exports_to_onnx_with_parity(small, tmp_path):
     pytest.importorskip("onnxscript")
     pytest.importorskip("onnxruntime")
-    from wordrobe_lite.text.onnx_export import onnx_parity
+    from wordrobe_lite.text.embedders.onnx_export import onnx_parity
 
     m = load_mapping(small[2])
     path = mapping.export_mapping_onnx(m, tmp_path / "mapping.onnx")
@@ -376,7 +377,7 @@ def test_edit_changes_only_the_top_k_dimensions_by_the_amount(small, models):
 
 
 def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small, tmp_path, capsys):
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
 
     asset = str(small[2])
     src = tmp_path / "skirt"
@@ -393,7 +394,7 @@ def test_edit_cli_continues_from_a_latent_or_a_mesh_and_refuses_bad_input(small,
     # a mesh in: encoded, and rendered for its embedding
     import trimesh
 
-    g = generate("tee", 5)
+    g = build_garment("tee", 5)
     trimesh.Trimesh(g.mesh.vertices, g.mesh.faces, process=False).export(tmp_path / "tee.obj")
     assert main(["edit", str(tmp_path / "tee.obj"), "sleeveless", "--mapping", asset, "--out", str(tmp_path / "t2"),
                  "--resolution", "24"]) == 0
@@ -418,13 +419,13 @@ def test_a_mapping_on_the_clip_backend_trains_and_generates_end_to_end(tiny_clip
                                                                      monkeypatch):
     """The real-backend path: pairs embedded by a (tiny, random) transformers CLIP, a mapping trained on them, and
     text2garment with it; the minilm-lit embedder is refused for this mapping."""
-    from wordrobe_lite.text.clip import ENV_CLIP_MODEL
+    from wordrobe_lite.text.embedders.clip import ENV_CLIP_MODEL
 
     monkeypatch.setenv(ENV_CLIP_MODEL, str(tiny_clip))
     cfg = dataclasses.replace(SMALL, categories=("skirt_4_panels", "tee"), garments_per_category=2, steps=20)
     run = tmp_path / "clip_run"
     space, _ = models
-    from wordrobe_lite.text.embedder import load_embedder
+    from wordrobe_lite.text.embedders.factory import load_embedder
 
     emb = load_embedder("clip")
     p = pairs_mod.build_pairs(tmp_path / "pairs", cfg, 0, emb, space)
@@ -481,18 +482,18 @@ def test_train_mapping_cli_on_a_dataset_folder_exports_and_resumes(fakes, models
 
 # ------------------------------------------------------------------------------------------------ evaluation
 def test_geometry_measures_order_the_attributes_of_real_garments():
-    from wordrobe_lite.garments import generate
+    from wordrobe_lite.garments import build_garment
     from wordrobe_lite.garments.frame import frame
     from wordrobe_lite.text.prompt_suite import geometry_measures, param_measures
 
     fr = frame()
-    mini = generate("skirt_4_panels", 0, overrides={"hem_y": fr.knee_y + 0.2})
-    maxi = generate("skirt_4_panels", 0, overrides={"hem_y": fr.ankle_y + 0.08})
-    long_ = generate("tee", 0, overrides={"sleeve_length": 1.0})
-    short = generate("tee", 0, overrides={"sleeve_length": 0.25})
-    hood, plain = generate("jacket_hood", 0), generate("jacket", 0)
-    loose = generate("tee", 1, overrides={"torso_ease": 0.07})
-    fitted = generate("tee", 1, overrides={"torso_ease": 0.02})
+    mini = build_garment("skirt_4_panels", 0, overrides={"hem_y": fr.knee_y + 0.2})
+    maxi = build_garment("skirt_4_panels", 0, overrides={"hem_y": fr.ankle_y + 0.08})
+    long_ = build_garment("tee", 0, overrides={"sleeve_length": 1.0})
+    short = build_garment("tee", 0, overrides={"sleeve_length": 0.25})
+    hood, plain = build_garment("jacket_hood", 0), build_garment("jacket", 0)
+    loose = build_garment("tee", 1, overrides={"torso_ease": 0.07})
+    fitted = build_garment("tee", 1, overrides={"torso_ease": 0.02})
     g = {k: geometry_measures(v.mesh) for k, v in
          dict(mini=mini, maxi=maxi, long=long_, short=short, hood=hood, plain=plain, loose=loose, fitted=fitted).items()}
     assert g["mini"]["hem_height"] > g["maxi"]["hem_height"] + 0.2
@@ -500,7 +501,7 @@ def test_geometry_measures_order_the_attributes_of_real_garments():
     assert g["hood"]["hood"] > g["plain"]["hood"] + 0.1
     assert g["loose"]["girth"] > g["fitted"]["girth"]
     assert param_measures("jacket_hood", hood.params)["hood"] == 1 and param_measures("jacket", plain.params)["hood"] == 0
-    assert param_measures("tee_sleeveless", generate("tee_sleeveless", 0).params)["sleeve_reach"] == 0
+    assert param_measures("tee_sleeveless", build_garment("tee_sleeveless", 0).params)["sleeve_reach"] == 0
 
 
 def test_prompt_suite_paraphrases_are_not_training_captions_and_scores_have_chance(small, models):
@@ -529,7 +530,7 @@ def test_the_shipped_mapping_belongs_to_the_shipped_latent_model_and_embedder(mo
     re-derived wordrobe_lite/assets/mapping_default.pt: users would otherwise get the refusal below."""
     space, emb = models
     if not mapping.DEFAULT_ASSET.is_file():
-        pytest.fail(f"{mapping.DEFAULT_ASSET} is missing: make it with `{mapping.SHIP_COMMAND}`")
+        pytest.fail(f"{mapping.DEFAULT_ASSET} is missing: make it with `{map_net.SHIP_COMMAND}`")
     m = load_mapping(None, embedder=emb, space=space)
     r = m.info["result"]
     assert m.config.supervision == "weak" and m.config.loss == "l1"

@@ -18,11 +18,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from .. import runs
 from ..config import LatentConfig
 from ..paths import ASSETS
-from ..runs import CHECKPOINT, CURVE, METRICS
 
 COMMAND = "wordrobe train latent"
 CKPT_FORMAT = "wordrobe_lite.latent_checkpoint"
@@ -82,7 +82,6 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
     training latents' mean/covariance and ``info`` (e.g. the commands that made it); drops the optimizer
     state, RNG states and per-step history.  Written atomically.
     """
-    import torch
 
     runs.check_dtype(dtype)
     ckpt = read_checkpoint(run)

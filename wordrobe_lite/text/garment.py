@@ -6,12 +6,12 @@ WordRobe §3.2 at inference: the prompt's *text* embedding (or a sketch's or pho
 the three models after checking that they belong together (the mapping stores the identities of the embedder and
 the latent model it was trained with; `wordrobe_lite.text.mapping`).
 
-**Inputs.**  `check_prompt` accepts a garment description of 1 to `MAX_PROMPT_CHARS` characters.  Non-ASCII text
-is *accepted*: it is NFKC-normalised (typographic quotes and dashes, full-width letters become their plain forms)
-and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
+**Inputs.**  `wordrobe_lite.prompts.check_prompt` accepts a garment description of 1 to ``MAX_PROMPT_CHARS``
+characters.  Non-ASCII text is *accepted*: it is NFKC-normalised (typographic quotes and dashes, full-width letters
+become their plain forms) and handed to the text tower, whose tokenizer strips accents ("robe à capuche" reads as "robe a capuche"); but the
 embedded text tower was only ever paired with English garment words, so such prompts are understood only as far as
 their English words go.  Control characters, and prompts without a single letter, are refused.  Images go through
-`wordrobe_lite.text.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
+`wordrobe_lite.text.embedders.images.load_image` (refuses unreadable files, images under 8x8 and sides over 8192 pixels).
 
 **Outputs** (`write_outputs`): ``garment.obj`` (canonical metres), ``preview.png`` (front, side and back on the
 body's frame, beside the input picture for image2garment), ``garment.json`` (prompt or image, latent, identities
@@ -25,37 +25,21 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-import unicodedata
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
-from .. import fileio
-
-#: Longest accepted prompt, characters (the text tower reads at most 128 tokens; garment prompts are a line).
-MAX_PROMPT_CHARS = 500
-
-
-def check_prompt(prompt) -> str:
-    """The prompt, NFKC-normalised with whitespace collapsed, or a ValueError saying what is wrong with it."""
-    if not isinstance(prompt, str):
-        raise ValueError(f"a prompt is text, got {type(prompt).__name__}")
-    text = unicodedata.normalize("NFKC", prompt)
-    bad = sorted({f"U+{ord(ch):04X}" for ch in text if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co")
-                  and ch not in "\t\n\r"})
-    if bad:
-        raise ValueError(f"the prompt contains control or invisible characters ({', '.join(bad[:5])}); "
-                         "type it as plain text")
-    text = " ".join(text.split())
-    if not text:
-        raise ValueError('the prompt is empty; describe the garment, e.g. "a sleeveless knee-length dress"')
-    if len(text) > MAX_PROMPT_CHARS:
-        raise ValueError(f"the prompt has {len(text)} characters; describe the garment in at most "
-                         f"{MAX_PROMPT_CHARS} (the text tower reads only the first 128 tokens)")
-    if not any(ch.isalpha() for ch in text):
-        raise ValueError(f"the prompt {text[:40]!r} has no letters; describe the garment in words")
-    return text
-
+from .. import __version__, fileio
+from ..prompts import check_prompt
+from ..garments.frame import frame
+from ..latent.space import LatentSpace
+from .embedders.base import check_identity
+from .embedders.factory import load_embedder
+from .embedders.images import square_resize, to_rgb
+from .map_net import check_latent, latent_identity
+from .mapping import load_mapping
+from .embedders.renders import BODY_CENTRE, BODY_HALF, render_maps
 
 def check_out(out, overwrite: bool = False) -> Path:
     """``out`` as a Path, refused (FileExistsError) when it exists and is not an empty folder, unless
@@ -74,8 +58,6 @@ class Text2Garment:
     def __init__(self, mapping, embedder, space):
         self.mapping = mapping.check(embedder, space)
         self.embedder, self.space = embedder, space
-        from .mapping import latent_identity
-
         self.latent_id = latent_identity(space)
 
     @classmethod
@@ -83,10 +65,6 @@ class Text2Garment:
         """Open the models: ``mapping`` a model file / run folder / None (the shipped one); ``embedder`` a backend
         name (default: the one the mapping was trained with) and its ``embedder_weights``; ``latent`` a run folder,
         a model file or "pretrained" (default: what the mapping was trained against, when it still exists)."""
-        from ..latent.space import LatentSpace
-        from .embedder import check_identity, load_embedder
-        from .mapping import check_latent, load_mapping
-
         m = load_mapping(mapping)
         what = m.name
         if latent is None:
@@ -131,8 +109,6 @@ class Text2Garment:
 
     def record(self, z, **extra) -> dict:
         """What garment.json holds: the latent and the identities of the three models."""
-        from .. import __version__
-
         return {"latent": [float(x) for x in np.asarray(z, np.float64)], "embedder": self.embedder.identity(),
                 "mapping": self.mapping.identity(), "latent_model": dict(self.latent_id),
                 "package_version": __version__, **extra}
@@ -143,8 +119,6 @@ def shaded_view(mesh, azimuth: float = 0.0, size: int = 256, colour=(150, 150, 1
     """A flat-shaded (size, size, 3) uint8 view of ``mesh`` on white, framed on the body (1.9 m window), with the
     numpy rasteriser of the renders (no GL needed).  ``face_colours`` (F, 3) colours each face (e.g. the two parts
     of a composition) instead of the single ``colour``."""
-    from .renders import render_maps
-
     maps = render_maps(mesh, azimuth=azimuth, size=size, framing="body")
     img = np.full((size, size, 3), 255, np.uint8)
     if maps.mask.any():
@@ -166,15 +140,8 @@ LANDMARKS = ("shoulder_y", "waist_y", "knee_y", "ankle_y")
 def preview_image(mesh, title: str, picture=None, size: int = 256, face_colours=None) -> np.ndarray:
     """front | side | back views (and the input ``picture`` first, when given) under a one-line title, with faint
     lines at the shoulder, waist, knee and ankle heights of the canonical body."""
-    from PIL import Image, ImageDraw
-
-    from ..garments.frame import frame
-    from .renders import BODY_CENTRE, BODY_HALF
-
     panels = []
     if picture is not None:
-        from .images import square_resize, to_rgb
-
         panels.append(square_resize(to_rgb(picture), size))
     views = [shaded_view(mesh, az, size, face_colours=face_colours) for az in (0.0, 90.0, 180.0)]
     fr, x0 = frame(), size * len(panels)

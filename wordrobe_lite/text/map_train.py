@@ -26,10 +26,24 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm.auto import tqdm
 
 from .. import runs
 from ..config import MappingConfig
+from ..latent.space import LatentSpace
 from ..runs import CHECKPOINT
+from .embedders.factory import load_embedder
+from .embedders.renders import random_view
+from .map_net import build_network
+from .pairs import (
+    build_pairs,
+    default_pairs_dir,
+    template_prompt,
+    texture_generator,
+    textured_render,
+)
 
 COMMAND = "wordrobe train mapping --out RUN"
 CKPT_FORMAT = "wordrobe_lite.mapping_checkpoint"
@@ -40,8 +54,6 @@ RESUMABLE_FIELDS = ("steps", "checkpoint_every", "eval_every")
 
 def mapping_loss(pred, target, loss: str = "l1", cos_weight: float = 1.0):
     """The training loss between standardised predictions and targets (B, L): "l1", "l2" or "l1_cos"."""
-    import torch.nn.functional as F
-
     if loss == "l1":
         return F.l1_loss(pred, target)
     if loss == "l2":
@@ -71,8 +83,6 @@ def sample_batch(train, config: MappingConfig, rng: np.random.Generator):
 
 def evaluate(net, held_out, train_mean) -> dict:
     """MSEs on the held-out garments in latent units (module docstring) and their counts."""
-    import torch
-
     if len(held_out) == 0:
         return {"n_garments": 0, "mse_image": None, "mse_text": None, "mse_const": None}
     G, V, D = held_out.psi.shape
@@ -117,11 +127,6 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
     (their key and identities) and every other config field must be the same.  ``callbacks``: functions
     ``f(step, record)`` called after every step.  Returns the checkpoint path.
     """
-    import torch
-    from tqdm.auto import tqdm
-
-    from .mapping import build_network
-
     config = config or MappingConfig.default()
     out = Path(out)
     train, held = pairs.train(), pairs.held_out()
@@ -191,9 +196,6 @@ def train_mapping(out, pairs, config: MappingConfig | None = None, seed: int = 0
 
 def open_models(latent="pretrained", embedder: str = "minilm-lit", embedder_weights=None):
     """(LatentSpace, Embedder) by the names ``wordrobe train mapping`` takes."""
-    from ..latent.space import LatentSpace
-    from .embedder import load_embedder
-
     space = LatentSpace.pretrained() if latent in (None, "pretrained") else LatentSpace.load(latent)
     kwargs = {}
     if embedder_weights is not None:
@@ -209,8 +211,6 @@ def train_from_models(out, latent="pretrained", embedder: str = "minilm-lit", em
     ``pairs_dir`` defaults to `wordrobe_lite.text.pairs.default_pairs_dir` (shared by runs with the same render
     settings, so that retraining against a new latent model re-encodes cached renders instead of re-rendering).
     """
-    from .pairs import build_pairs, default_pairs_dir
-
     config = config or MappingConfig.default()
     space, emb = open_models(latent, embedder, embedder_weights)
     pairs_dir = Path(pairs_dir) if pairs_dir else default_pairs_dir(config, seed, data_dir)
@@ -221,8 +221,6 @@ def train_from_models(out, latent="pretrained", embedder: str = "minilm-lit", em
 def pairs_for_mapping(mapping, embedder, space, pairs_dir=None, progress: bool = False):
     """The pairs a `wordrobe_lite.text.mapping.Mapping` was trained on (rebuilt from its recorded render settings;
     cached renders are reused), embedded with ``embedder`` and encoded by ``space``."""
-    from .pairs import build_pairs, default_pairs_dir
-
     settings = dict((mapping.info.get("pairs") or {}).get("settings") or {})
     if not settings:
         raise ValueError(f"{mapping.source} records no pairs settings; it was not trained by `wordrobe train mapping`")
@@ -243,11 +241,6 @@ def fresh_garment_mse(t2g, meshes, views: int = 2, seed: int = 0, image_size: in
     (`LatentSpace.encode`).  Returns ``{"mse_image", "mse_const", "n_garments", "n_renders"}`` in latent units;
     ``mse_const`` is the mapping's own training mean as the prediction (the baseline it must beat).
     """
-    import torch
-
-    from .pairs import texture_generator, template_prompt, textured_render
-    from .renders import random_view
-
     meshes = list(meshes)
     if not meshes or int(views) < 1:
         raise ValueError("fresh_garment_mse needs at least one mesh and one view")

@@ -17,18 +17,22 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import trimesh
+from PIL import Image
+from tqdm.auto import tqdm
 
 from ..config import TextureConfig
+from ..geometry.mesh import check_mesh as _check_mesh, face_normals
+from ..prompts import check_prompt
 from . import composite as _composite
+from .generators import get_generator
 from .inpaint import inpaint_texture
 from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
-from ..geometry.mesh import check_mesh as _check_mesh, face_normals
 from .project import MIN_COS, blend, project, texel_map, vertex_normals
 from .uv import make_atlas
 
 METHODS = ("composite", "composite4", "multiview")
-MAX_PROMPT_CHARS = 1000
 
 
 @dataclass
@@ -84,18 +88,6 @@ class TextureResult:
         })
 
 
-def check_prompt(prompt) -> str:
-    """Validate a text prompt (a non-empty string of reasonable length) and return it stripped."""
-    if not isinstance(prompt, str):
-        raise ValueError(f"prompt must be a string, got {type(prompt).__name__}")
-    p = " ".join(prompt.split())
-    if not p:
-        raise ValueError('the prompt is empty; describe the texture, e.g. "red and navy plaid flannel"')
-    if len(p) > MAX_PROMPT_CHARS:
-        raise ValueError(f"the prompt has {len(p)} characters; keep it under {MAX_PROMPT_CHARS}")
-    return p
-
-
 def check_mesh(mesh, max_faces: int = 500_000) -> None:
     """Refuse meshes that cannot be textured, with the reason and the fix."""
     _check_mesh(mesh, "the mesh", purpose="texture", area=True, max_faces=max_faces)
@@ -105,8 +97,6 @@ def resolve_generator(backend):
     """A generator object from a backend name ("procedural", "controlnet") or an object with ``generate``."""
     if hasattr(backend, "generate"):
         return backend
-    from .generators import get_generator
-
     try:
         return get_generator(backend)
     except ImportError as exc:  # e.g. the controlnet backend without diffusers, or its module missing
@@ -116,9 +106,6 @@ def resolve_generator(backend):
 
 def textured_trimesh(atlas, texture: np.ndarray):
     """A trimesh.Trimesh of the atlas with the texture as its base colour (uv + PIL image material)."""
-    import trimesh
-    from PIL import Image
-
     img = Image.fromarray(np.asarray(texture, dtype=np.uint8))
     material = trimesh.visual.material.SimpleMaterial(image=img, diffuse=[255, 255, 255, 255],
                                                       ambient=[255, 255, 255, 255], specular=[0, 0, 0, 255])
@@ -138,8 +125,6 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
     projection charts are packed ("shelf", or "xatlas": fuller, see `uv.projection_atlas`).  Same inputs and
     seed give the same texture.
     """
-    from tqdm.auto import tqdm
-
     cfg = config or TextureConfig.default()
     if resolution is not None:
         cfg = replace(cfg, resolution=int(resolution))

@@ -17,11 +17,14 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from .. import runs
-from ..config import EmbedderConfig
-from ..paths import ASSETS
-from .embedder import Embedder
+import torch
+
+from ... import runs
+from ...config import EmbedderConfig
+from ...paths import ASSETS
+from .base import Embedder
 from .lit import CKPT_FORMAT, CKPT_VERSION, COMMAND, read_checkpoint
+from .onnx_export import export_onnx
 from .towers import TEXT_DIM, image_tower_from_config, text_tower
 
 ASSET_FORMAT = "wordrobe_lite.embedder_asset"
@@ -32,8 +35,6 @@ DEFAULT_ASSET = ASSETS / "embedder_default.pt"
 
 def weights_digest(model_state: dict, means: dict | None, text_tag: str) -> str:
     """12 hex digits of SHA-256 over the float32 weights (sorted by name), the modality means and the text tower."""
-    import torch
-
     h = hashlib.sha256(text_tag.encode())
     for k in sorted(model_state):
         v = model_state[k]
@@ -91,8 +92,6 @@ class MiniLMLiT(Embedder):
 def read_weights(weights=None) -> dict:
     """``{"config", "model" (float32), "means", "logit_scale", "seed", "info", "source"}`` from a model file, a run
     folder of ``wordrobe train embedder`` or its checkpoint, or the shipped asset (None or "pretrained")."""
-    import torch
-
     if weights is None or str(weights) == "pretrained":
         path = DEFAULT_ASSET
         if not path.is_file():
@@ -129,10 +128,6 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
 def export_image_tower_onnx(embedder: MiniLMLiT, path, centred: bool | None = None) -> Path:
     """The image tower of ``embedder`` as ONNX: input ``pixels`` (N, 3, S, S) float32 in [0, 1], output ``embedding``
     (N, 384) unit vectors, centred as the embedder centres (or as ``centred`` says)."""
-    import torch
-
-    from .onnx_export import export_onnx
-
     centred = embedder.centred if centred is None else bool(centred)
     mean = embedder.image_mean if centred else None
 

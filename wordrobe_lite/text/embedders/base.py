@@ -16,17 +16,18 @@ mapping) sees inputs from elsewhere.  An embedder may therefore hold one mean pe
 ``normalize(e - mean_of_its_modality)``, which puts both cones around the origin.  The shipped "minilm-lit" weights
 carry means measured on their training renders and captions; "clip" has none until `Embedder.set_means` is called.
 
-Backends (`load_embedder`):
-
-* ``"minilm-lit"`` (default, embedded, no downloads): `wordrobe_lite.text.minilm_lit.MiniLMLiT`;
-* ``"clip"``: `wordrobe_lite.text.clip.ClipEmbedder`, transformers' CLIP loaded offline.
+The backends (`wordrobe_lite.text.embedders.minilm_lit.MiniLMLiT`, `wordrobe_lite.text.embedders.clip.ClipEmbedder`) subclass
+`Embedder`; `wordrobe_lite.text.embedders.factory.load_embedder` picks one by name.
 """
 from __future__ import annotations
 
-import numpy as np
+import contextlib
 
-#: Backend names `load_embedder` knows.
-BACKENDS = ("minilm-lit", "clip")
+import numpy as np
+import torch
+
+from .images import images_to_tensor
+
 #: The keys of an embedder identity.
 IDENTITY_KEYS = ("name", "version", "dim", "centred")
 
@@ -82,14 +83,10 @@ class Embedder:
 
     def embed_image(self, images, batch_size: int | None = None):
         """(N, D) float32 unit vectors of ``images``: (H, W[, 3|4]) uint8 arrays, PIL images or file paths."""
-        from .images import images_to_tensor
-
         pixels = images_to_tensor(images, self.image_size)
         return self._batched(pixels, self._image_features, batch_size, self.image_mean)
 
     def _batched(self, items, fn, batch_size, mean):
-        import torch
-
         bs = int(batch_size or self.batch_size)
         if bs < 1:
             raise ValueError(f"batch_size must be >= 1, got {bs}")
@@ -106,8 +103,6 @@ class Embedder:
     def set_means(self, text_mean, image_mean, centred: bool | None = True) -> None:
         """Store one mean per modality (raw unit-vector embeddings averaged over a reference set) and, with
         ``centred`` (default True), centre every embedding from now on (see the module docstring)."""
-        import torch
-
         if text_mean is None or image_mean is None:
             raise ValueError("set_means needs both a text mean and an image mean")
         tm = torch.as_tensor(np.asarray(text_mean, dtype=np.float32)).reshape(-1)
@@ -119,8 +114,6 @@ class Embedder:
 
     def raw(self):
         """A context manager that switches centring off inside the block (to measure the gap itself)."""
-        import contextlib
-
         @contextlib.contextmanager
         def ctx():
             before = self.centred
@@ -155,23 +148,3 @@ def check_identity(saved: dict, embedder_or_identity, what: str = "this model") 
         raise EmbedderMismatch(f"{what} was made with the embedder {{{fmt(saved)}}} but the embedder in use is "
                                f"{{{fmt(now)}}} (they differ in {', '.join(diff)}); load the embedder it was made "
                                "with, or retrain it with this one")
-
-
-def load_embedder(name: str = "minilm-lit", **kwargs) -> Embedder:
-    """An embedder backend by name (`BACKENDS`); keyword arguments go to its constructor.
-
-    * ``"minilm-lit"``: ``weights=`` a model file of `wordrobe_lite.text.lit.export_asset`, a training run folder,
-      or None for the shipped ``wordrobe_lite/assets/embedder_default.pt``; ``centred=`` (default True);
-    * ``"clip"``: ``model_dir=`` a CLIP folder (else ``$WORDROBE_CLIP_MODEL``, else the Hugging Face cache);
-      a missing model raises `wordrobe_lite.text.clip.ClipWeightsNotFound` saying how to get it.
-    """
-    key = str(name).strip().lower()
-    if key == "minilm-lit":
-        from .minilm_lit import MiniLMLiT
-
-        return MiniLMLiT.load(**kwargs)
-    if key == "clip":
-        from .clip import ClipEmbedder
-
-        return ClipEmbedder(**kwargs)
-    raise ValueError(f"unknown embedder {name!r}; choose one of {', '.join(BACKENDS)}")
