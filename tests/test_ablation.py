@@ -31,7 +31,7 @@ def test_variants_differ_only_in_their_switch_and_share_the_budget(ablation):
         cfg = dataclasses.asdict(ablation.variant_config(name))
         assert {k for k in cfg if cfg[k] != ours[k]} == fields, name
         assert cfg["epochs_coarse"] + cfg["epochs_fine"] == ours["epochs_coarse"] + ours["epochs_fine"]
-    assert not ablation.variant_config("ours").bf16  # one precision for every row (issue 10)
+    assert not ablation.variant_config("ours").bf16  # one precision for every row
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("nope")
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wordrobe_lite.data import dataset, udf
+from wordrobe_lite.data import dataset
 from wordrobe_lite.geometry.udf import unsigned_distance
 from wordrobe_lite.config import DataConfig
 

@@ -1,7 +1,6 @@
-"""Fast decoding: folded CBN decoders and grid decoders give the same UDF as the plain modules (issue 10)."""
+"""Fast decoding: folded CBN decoders and grid decoders give the same UDF as the plain modules."""
 import dataclasses
 
-import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F

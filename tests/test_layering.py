@@ -20,7 +20,7 @@ OPTIONAL = {
     "onnxruntime", "onnxscript", "voila", "ipywidgets", "IPython", "pyrender", "OpenGL",
 }
 #: Modules whose function-level imports this file does not check.
-EXEMPT = {"wordrobe_lite", "wordrobe_lite.meshing.meshudf"}
+EXEMPT = {"wordrobe_lite"}
 #: Lower layers first; a module may import its own layer and those below, never one above.
 LAYERS = [
     ["paths", "config", "prompts"],

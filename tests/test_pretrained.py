@@ -22,9 +22,9 @@ N_SAMPLES = 5000
 #: Fresh garments of categories the model never trained on, and of categories it trained on (new seeds).
 FRESH_UNSEEN = (("tee_hood", 900_001), ("dress", 900_002), ("jumpsuit", 900_006))
 FRESH_SEEN = (("tee", 900_003), ("pants_straight_sides", 900_004), ("skirt_4_panels", 900_005))
-#: Ceilings on the mean P2S (network units, 1 unit = 0.95 m) of the three fresh garments of each group.  The
-#: session-3 shipped model measured 0.19 (tee_hood) and 0.14-0.22 (tee, pants) on such garments (issue 10), so
-#: these reject it; the session-5 shipped model measured 0.020 (unseen) and 0.029 (seen): a 2x and 1.5x margin.
+#: Ceilings on the mean P2S (network units, 1 unit = 0.95 m) of the three fresh garments of each group.  Blob-like
+#: latent spaces measure 0.14-0.22 on such garments, so these reject them; a model that reconstructs garments as
+#: garments measures about 0.02 (unseen) and 0.03 (seen): a 2x and 1.5x margin.
 P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 #: The model must beat a constant open cylinder (r 0.2 m, y 0.5-1.4 m; CD 0.015-0.06 and P2S ~0.11 on these
 #: garments) and the decoded mean training code by this factor in mean CD, and the cylinder in mean P2S.  (A decoded
@@ -34,15 +34,15 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 BASELINE_FACTOR = 3.0
 #: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: With the encoder's code alone this was the last goal of issue 10 to fall: the session-16 shipped model decoded the
-#: fresh hooded tee without its hood (CD 61e-4 where its own fit gives 10e-4), so the dress's reconstruction was as
-#: close to it as its own.  The session-17 shipped model (second cycle round with part twins queried half where the
-#: twin differs, results/latent_diagnosis.md, sessions 16-17) keeps a hood, torn but there (CD 18e-4), and passes.
+#: The hardest of these goals with the encoder's code alone: an encoder that decodes the fresh hooded tee without its
+#: hood (CD 61e-4 where its own fit gives 10e-4) makes the dress's reconstruction as close to it as its own.  The
+#: shipped encoder (cycle stage with part twins queried half where the twin differs, results/latent_diagnosis.md,
+#: "Why do unseen categories fail?") keeps a hood, torn but there (CD 18e-4), and passes.
 
 
 @pytest.fixture(scope="module")
 def baselines(pretrained_space, fakes):
-    """The constant open cylinder of issue 10 (r 0.2 m, y 0.5-1.4 m) and the decoded mean training code."""
+    """The constant open cylinder (r 0.2 m, y 0.5-1.4 m) and the decoded mean training code."""
     from wordrobe_lite.geometry.mesh import to_network_mesh
 
     space = pretrained_space
@@ -78,7 +78,7 @@ def fresh(pretrained_space, baselines):
 
 
 #: What `wordrobe reconstruct` does by default (`--refine 100`): the encoder's code fitted through the frozen
-#: decoders, kept only where the surface check finds it closer (latent/fit.py).  The session-14 shipped model measured
+#: decoders, kept only where the surface check finds it closer (latent/fit.py).  A model of this recipe measured
 #: mean CD 7.5e-4 / P2S 0.010 on the three fresh unseen garments (53x below the cylinder's CD, 40x below the mean
 #: garment's) and 2.7e-4 / 0.006 on the seen ones, every garment one piece, and no neighbour closer than 2x: the same
 #: constants as above hold here with a wide margin, on both groups.
@@ -177,10 +177,9 @@ def test_fitted_reconstruction_has_no_ghost_parts(fresh_fitted, cat):
     _assert_one_piece(fresh_fitted[cat]["rec"], cat)
 
 
-#: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant, about
-#: 2x the committed evaluation of the session-6 shipped model (0.0053; session 7: 0.0060) and a quarter of a
-#: constant open cylinder's (0.040; the session-5 model measured 0.0162 and fails it; `python experiments/evaluate_real.py`).
-#: Since session 15 the A-pose sleeves are raised on import (`garments.pose`): cylinder 0.043, shipped model 0.0029.
+#: Real garments (A-pose, made by people; ../shared/real_garments): mean CD must stay below this constant, a quarter
+#: of a constant open cylinder's (0.043 with the A-pose sleeves raised on import, `garments.pose`) and over 3x the
+#: shipped model's (0.0029; `python experiments/evaluate_real.py`); a blob-like latent space measures 0.016.
 REAL_CD_CEILING = 0.010
 
 

@@ -90,7 +90,7 @@ def test_truncated_foreign_and_missing_checkpoints_give_clear_errors(tmp_path):
 
 def test_trainer_checkpoints_name_what_they_are(tmp_path):
     from wordrobe_lite.latent.checkpoint import read_checkpoint as latent_checkpoint
-    from wordrobe_lite.text.lit import read_checkpoint as embedder_checkpoint
+    from wordrobe_lite.text.embedders.lit import read_checkpoint as embedder_checkpoint
 
     runs.save_checkpoint(tmp_path, _state())
     with pytest.raises(ValueError, match="not a wordrobe_lite latent checkpoint"):

@@ -1,6 +1,6 @@
 """wordrobe_lite: text-guided, textured, simulation-ready 3D garments on a laptop CPU.
 
-A small, readable implementation of WordRobe (Srivastava et al., CVPR 2024).  The subpackages mirror the
+A small, readable implementation of WordRobe (Srivastava et al., ECCV 2024).  The subpackages mirror the
 notebooks: ``garments`` and ``data`` (notebook 00), ``latent`` and ``meshing`` (notebooks 01-02), ``texture``
 (notebook 04), ``text`` (notebook 03), and ``generation`` (the end-to-end ``wordrobe_lite.generate``), on one
 geometry core (``geometry``) with ``viz`` for display and ``commands`` for the CLI.

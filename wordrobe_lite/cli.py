@@ -17,7 +17,7 @@ GROUPS = (data, train, evaluate, latent, texture, embedder, mapping, compose, ge
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="wordrobe",
-        description="WordRobe-lite: text-guided textured 3D garments on a CPU (CVPR 2024 WordRobe, re-implemented).",
+        description="WordRobe-lite: text-guided textured 3D garments on a CPU (ECCV 2024 WordRobe, re-implemented).",
     )
     parser.add_argument("--version", action="version", version=f"wordrobe_lite {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -139,7 +139,7 @@ class LatentConfig(_Presets):
     """The garment latent space: DGCNN encoder, coarse/fine CBN decoders and their two-stage training.
 
     Architecture and loss weights follow DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe
-    (Srivastava et al., CVPR 2024); see ``wordrobe_lite.latent.models`` and ``wordrobe_lite.latent.train`` (notebook 01).
+    (Srivastava et al., ECCV 2024); see ``wordrobe_lite.latent.models`` and ``wordrobe_lite.latent.train`` (notebook 01).
     """
 
     latent_dim: int = 32                         # garment code size
@@ -351,7 +351,7 @@ class CycleConfig(_Presets):
     @classmethod
     def default(cls) -> "CycleConfig":
         # the shipped model's encoder (experiments/train_default_model.sh): ~13 min of decoding 3000 analogy
-        # garments and ~28 min of fine-tuning (1.05 s per step) on one core (results/latent_diagnosis.md, session 12)
+        # garments and ~28 min of fine-tuning (1.05 s per step) on one core (results/latent_diagnosis.md, "Why do unseen categories fail?")
         return cls()
 
     @classmethod

@@ -4,7 +4,7 @@
     >>> res = generate("a red and white striped long-sleeve t-shirt", seed=0)
     >>> res.write("out/tee")      # garment.obj/.mtl + texture.png, garment.glb, preview.png, latent.npz, report.json
 
-WordRobe (Srivastava et al., CVPR 2024) end to end on a CPU: the prompt's text embedding (or a sketch's image
+WordRobe (Srivastava et al., ECCV 2024) end to end on a CPU: the prompt's text embedding (or a sketch's image
 embedding) -> ``MLP_map`` -> a garment latent (§3.2) -> the decoded UDF -> an open mesh (MeshUDF) -> a UV atlas ->
 the view-composited texture (§3.3: front | mirrored back depth in one generator call, projected into the atlas,
 the few unseen texels inpainted over the surface).  Steps:

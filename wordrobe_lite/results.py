@@ -1,6 +1,6 @@
 """The paper's tables next to ours: read the committed results, check the paper's claims, plot them (notebook 05).
 
-WordRobe (Srivastava et al., CVPR 2024) reports its numbers on CLOTH3D and on the Korosteleva & Lee garments with
+WordRobe (Srivastava et al., ECCV 2024) reports its numbers on CLOTH3D and on the Korosteleva & Lee garments with
 a GPU budget, Stable Diffusion + ControlNet and real CLIP; ours come from procedural garments, a 2-core CPU budget, a
 procedural texture generator and a LiT-style embedder.  The digits cannot be compared, so every table here compares
 **orderings**: each claim of the paper ("the two-stage training reconstructs better than the single-stage Ours*") is

@@ -28,8 +28,11 @@ import random
 from pathlib import Path
 
 import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-from . import fileio
+from . import __version__, fileio
 from .config import config_differences
 
 CHECKPOINT = "checkpoint.pt"
@@ -70,8 +73,6 @@ def learning_rate(step: int, lr: float, end: int, warmup: int = 0, lr_final: flo
 
 def adamw(parameters, lr: float, weight_decay: float):
     """AdamW with weight decay on the matrices only (biases, norms and scalars undecayed, as in nanoGPT)."""
-    import torch
-
     params = list(parameters)
     return torch.optim.AdamW([{"params": [p for p in params if p.ndim >= 2], "weight_decay": weight_decay},
                               {"params": [p for p in params if p.ndim < 2], "weight_decay": 0.0}], lr=lr)
@@ -80,8 +81,6 @@ def adamw(parameters, lr: float, weight_decay: float):
 # ------------------------------------------------------------------------------------------- random state
 def seed_everything(seed: int) -> None:
     """Seed Python's, numpy's and torch's global generators."""
-    import torch
-
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
@@ -89,8 +88,6 @@ def seed_everything(seed: int) -> None:
 
 def rng_state() -> dict:
     """The global generators' states as plain containers (`set_rng_state` restores them)."""
-    import torch
-
     np_state = np.random.get_state()
     state = {"torch": torch.get_rng_state(), "python": random.getstate(),
              "numpy": (np_state[0], np_state[1].tolist(), int(np_state[2]), int(np_state[3]), float(np_state[4]))}
@@ -101,8 +98,6 @@ def rng_state() -> dict:
 
 def set_rng_state(state: dict) -> None:
     """Restore the global generators from `rng_state`."""
-    import torch
-
     torch.set_rng_state(state["torch"])
     random.setstate(tuple(tuple(x) if isinstance(x, list) else x for x in state["python"]))
     name, keys, pos, has_gauss, cached = state["numpy"]
@@ -114,8 +109,6 @@ def set_rng_state(state: dict) -> None:
 # ------------------------------------------------------------------------------------------- run folder
 def torch_bytes(state) -> bytes:
     """``torch.save(state)`` as bytes."""
-    import torch
-
     buf = io.BytesIO()
     torch.save(state, buf)
     return buf.getvalue()
@@ -142,8 +135,6 @@ def save_run(out, state: dict, plot=None) -> None:
 
 
 def _load(path: Path, what: str, map_location="cpu", weights_only: bool = True):
-    import torch
-
     try:
         return torch.load(path, map_location=map_location, weights_only=weights_only)
     except Exception as exc:  # truncated or foreign file
@@ -214,8 +205,6 @@ def plot_curves(path, title: str, curves, ylabel: str = "loss", right=(), right_
     """A PNG of training curves (atomically, no timestamp): ``curves`` and ``right`` (drawn on a second y axis
     labelled ``right_label``) are ``(x, y, label, style)`` with a matplotlib format string or a dict of line
     keywords as ``style``; ``marks`` are ``(x, text)`` vertical lines (e.g. where a stage starts)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, dpi=100)
     FigureCanvasAgg(fig)
@@ -261,8 +250,6 @@ def check_dtype(dtype: str) -> str:
 def cast_weights(model: dict, dtype: str = "float16", keep=()) -> dict:
     """``model``'s floating-point tensors cast to ``dtype`` ("float16" or "float32"; those whose name starts with
     one of ``keep`` stay as they are), each a fresh copy."""
-    import torch
-
     tdt = getattr(torch, check_dtype(dtype))
     keep = tuple(keep)
     return {k: (v.to(tdt) if v.is_floating_point() and not (keep and k.startswith(keep)) else v).clone()
@@ -271,7 +258,6 @@ def cast_weights(model: dict, dtype: str = "float16", keep=()) -> dict:
 
 def write_model(out, fmt: str, version: int, state: dict) -> Path:
     """Write a model file ``{"format": fmt, "version": version, "package_version", **state}`` atomically."""
-    from . import __version__
 
     return fileio.atomic_write_bytes(Path(out), torch_bytes(
         {"format": fmt, "version": version, "package_version": __version__, **state}))

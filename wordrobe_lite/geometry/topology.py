@@ -204,8 +204,8 @@ def n_components(mesh) -> int:
 
 def major_parts(mesh, share: float = 0.01) -> int:
     """Number of connected components (through shared edges) holding more than ``share`` of a mesh's area: 1 for
-    a garment in one piece, more when a reconstruction has ghost parts (a detached sleeve or leg; issue 10's
-    criterion with ``share = 0.01``); 0 for an empty mesh."""
+    a garment in one piece, more when a reconstruction has ghost parts (a detached sleeve or leg; the
+    evaluation's criterion with ``share = 0.01``); 0 for an empty mesh."""
     faces, vertices = _faces_vertices(mesh)
     if len(faces) == 0:
         return 0

@@ -1,7 +1,7 @@
 """Teaching the encoder to invert the decoders beyond the training garments (the cycle stage, notebook 01).
 
 Why: on garments of unseen categories the code the encoder gives can be far from the best one the decoders can
-represent (`latent.fit` finds codes twice as close).  The diagnosis (results/latent_diagnosis.md, session 12)
+represent (`latent.fit` finds codes twice as close).  The diagnosis (results/latent_diagnosis.md, "Why do unseen categories fail?")
 showed that this is not a gap between real and decoded surfaces: fed the *decoders' own* surface of a fitted
 code, the encoder again returns a code as poor as its first one.  The fitted codes of unseen compositions (a dress
 with sleeves, a jumpsuit) lie 1.5-2.3 standard deviations out, where no training code is: an encoder trained on 312
@@ -10,7 +10,7 @@ garments only ever learned to answer inside their cloud.
 What: with the decoders frozen, codes are drawn beyond the training garments (`synthesise`, as
 ``CycleConfig.sampling`` says: analogies ``z_i + z_j - z_k`` of training codes, `analogy_codes`; one part moved onto
 or off a garment, `part_analogy_codes`; or the training codes' Gaussian at temperatures up to ``t_max``), each is
-decoded to points on its surface (`evaluate.projected_points`, no meshing), and the encoder alone is fine-tuned
+decoded to points on its surface (`fit.projected_points`, no meshing), and the encoder alone is fine-tuned
 (`refine_encoder`) on two terms of the training's L_dist:
 
 * a decoded surface, encoded, must decode to the same UDF as the code that made it (the frozen decoders under that
@@ -56,7 +56,7 @@ from ..garments.params import part_pairs
 from ..geometry.mesh import to_network_mesh
 from ..geometry.udf import unsigned_distance
 from ..runs import CHECKPOINT
-from .checkpoint import ASSET_FORMAT, export_asset, read_model
+from .checkpoint import ASSET_FORMAT, ASSET_VERSION, export_asset, read_model
 from .edit import covariance_eigen
 from .fit import projected_points
 from .losses import dist_loss
@@ -312,9 +312,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     An existing ``out`` continues where it stopped (same model, config and seed, else a ValueError says what
     differs); a finished one only re-exports.  Deterministic for a given model, config and seed.
     """
-    import torch
-
-    from .checkpoint import ASSET_VERSION
 
     config = config or CycleConfig.default()
     out = Path(out)

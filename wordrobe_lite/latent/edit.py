@@ -1,6 +1,6 @@
 """Latent-space editing: interpolation, per-dimension traversal, top-k editing, latent statistics (notebook 02).
 
-WordRobe (Srivastava et al., CVPR 2024, §3.1) trains the garment latent space with
+WordRobe (Srivastava et al., ECCV 2024, §3.1) trains the garment latent space with
 ``L_latent = ||cov(Z) - I||_F^2`` so that its dimensions are decorrelated and of comparable scale.  That is what
 makes the operations here meaningful:
 

@@ -1,6 +1,6 @@
 """Evaluation of a trained garment latent space: reconstruction and interpolation (notebook 01, ablation study).
 
-Follows the protocol of WordRobe (Srivastava et al., CVPR 2024), Tables 1 and 4, on a dataset of this package:
+Follows the protocol of WordRobe (Srivastava et al., ECCV 2024), Tables 1 and 4, on a dataset of this package:
 
 * **Reconstruction** of held-out garments: each test garment's fine mesh is encoded and decoded (MeshUDF
   extraction at ``resolution``); we report the chamfer distance (CD, sum of the two mean *squared*

@@ -31,10 +31,10 @@ from .edit import covariance_eigen
 
 #: Optimisation steps, peak learning rate (Adam, cosine decay to 1/10) and queries per step.  100 steps of
 #: 4096 queries take ~6-10 s per garment on one thread of a 2-core Xeon for the shipped grid model; they halve the
-#: held-out seen-category CD and the real garments' (results/latent_diagnosis.md, "amortisation gap").  The peak
-#: rate was 0.03 until session 14: with the session-14 encoder it left the fresh hooded tee's hood detached from the
-#: body (two pieces), which 0.04 joins; 0.05 joins it too but tore a leg off the real A-pose trousers (the surface
-#: check, on projected points, does not see what MeshUDF drops) (results/latent_diagnosis.md, session 14).
+#: held-out seen-category CD and the real garments' (results/latent_diagnosis.md, "amortisation gap").  A peak
+#: rate of 0.03 left the fresh hooded tee's hood detached from the body (two pieces), which 0.04 joins; 0.05 joins
+#: it too but tore a leg off the real A-pose trousers (the surface check, on projected points, does not see what
+#: MeshUDF drops) (results/latent_diagnosis.md, "How much does fitting the code add, and how is it made safe?").
 FIT_STEPS = 100
 FIT_LR = 0.04
 FIT_BATCH = 4096
@@ -59,7 +59,7 @@ FIT_CHECK_POINTS = 10_000
 #: The meshed check (`fit_and_decode`): while the decoded mesh has more pieces of over 1 % of its area than the
 #: input, fit on from the fitted code, another ``steps`` steps, at most this many times.  A hood that 100 steps grow
 #: is sometimes still detached from the body (committed unseen tee_hood_0002: two pieces, CD 6.9e-4); 100 more
-#: steps join it (one piece, 3.7e-4) (results/latent_diagnosis.md, session 15).  The projected-point check above
+#: steps join it (one piece, 3.7e-4) (results/latent_diagnosis.md, "How much does fitting the code add").  The projected-point check above
 #: cannot see pieces: only a mesh has them.
 FIT_PIECE_ROUNDS = 2
 

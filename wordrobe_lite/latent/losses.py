@@ -1,4 +1,4 @@
-"""Losses of the garment latent space (DrapeNet, De Luigi et al. CVPR 2023; weights from WordRobe, CVPR 2024).
+"""Losses of the garment latent space (DrapeNet, De Luigi et al. CVPR 2023; weights from WordRobe, ECCV 2024).
 
 * `dist_loss`: BCE-with-logits of the predicted logit against ``label = 1 - clip(udf, 0, c) / c``
   (label 1 on the surface, 0 at the clip distance ``c = 0.1`` and beyond).

@@ -1,6 +1,6 @@
 """Networks of the garment latent space: a DGCNN point-cloud encoder and two UDF decoders (notebook 01).
 
-Architecture after DrapeNet (De Luigi et al., CVPR 2023), which WordRobe (Srivastava et al., CVPR 2024) reuses:
+Architecture after DrapeNet (De Luigi et al., CVPR 2023), which WordRobe (Srivastava et al., ECCV 2024) reuses:
 
 * `DGCNNEncoder`: EdgeConv layers (Wang et al., "Dynamic Graph CNN", 2019) on a *static* kNN graph over xyz,
   edge feature ``[x_j - x_i, x_i] -> Linear -> BatchNorm -> LeakyReLU(0.2) -> max over the k neighbours``,
@@ -214,7 +214,7 @@ class DGCNNEncoder(nn.Module):
         # LeakyReLU -> max pool -> MLP, added to the pooled code.  The paper's readout makes each code dimension
         # the max over points of ONE linear function of the point features; the head makes it a learnt function
         # of many pooled features (the shipped encoder underfit its inversion task without it:
-        # results/latent_diagnosis.md, session 14).  Its last layer starts at zero, so adding it to a trained
+        # results/latent_diagnosis.md, "Why do unseen categories fail?").  Its last layer starts at zero, so adding it to a trained
         # encoder changes nothing until it is trained (the cycle stage, `CycleConfig.head`).
         self.head_in = self.head_out = None
         if int(head) > 0:

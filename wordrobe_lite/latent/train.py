@@ -1,6 +1,6 @@
 """Two-stage training of the garment latent space, with exact resume and a torchrun scale-out path (notebook 01).
 
-Follows DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe (Srivastava et al., CVPR 2024):
+Follows DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe (Srivastava et al., ECCV 2024):
 
 * stage ``"coarse"``: the DGCNN encoder and the coarse decoder on the coarse ground truth (UDF of the
   decimated, smoothed mesh) with ``lambda_dist L_dist + lambda_grad L_grad + lambda_latent L_latent``;

@@ -11,7 +11,7 @@ Conventions
   get as many cells as needed, rounded up so that coarse-to-fine evaluation can halve them; ``hi`` grows by less
   than a coarse voxel).
 * Gradients are the gradient of the UDF itself, ``grad udf``: unit vectors pointing *away* from the surface (what
-  :func:`wordrobe_lite.data.udf.unsigned_distance` returns).  The direction towards the surface is ``-grad udf``.
+  :func:`wordrobe_lite.geometry.udf.unsigned_distance` returns).  The direction towards the surface is ``-grad udf``.
 * The UDF may be a numpy callable or a torch callable / ``torch.nn.Module`` (numpy or torch in, numpy or torch
   out), wrapped by :class:`UDFFunction`: torch callables are evaluated in chunks under ``torch.no_grad()`` and
   their gradients come from autograd; otherwise gradients are central finite differences with step
@@ -24,6 +24,7 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
+import torch
 
 #: Refine a coarse cell when its smallest corner UDF is below this many coarse voxels
 #: (MeshUDF: 1.5 * 1.7; a surface crossing a cell of size h is within sqrt(3) h of every corner).
@@ -85,8 +86,6 @@ class UDFFunction:
 
     def _to_input(self, pts: np.ndarray):
         if self.torch_in:
-            import torch
-
             return torch.as_tensor(pts, dtype=self.dtype, device=self.device)
         return pts
 
@@ -105,15 +104,12 @@ class UDFFunction:
 
     def _call_chunk(self, pts: np.ndarray) -> np.ndarray:
         if self.torch_in:
-            import torch
-
             with torch.no_grad():
                 out = self.fn(self._to_input(pts))
         else:
             try:
                 out = self.fn(pts)
             except Exception as err:  # a torch-only callable given a numpy array
-                torch = _maybe_torch()
                 if torch is None:
                     raise
                 self._use_torch(torch)
@@ -163,7 +159,6 @@ class UDFFunction:
         return normalize(g)
 
     def _autograd(self, pts: np.ndarray) -> np.ndarray | None:
-        torch = _maybe_torch()
         if torch is None:
             return None
         if not self.torch_in:
@@ -182,14 +177,6 @@ class UDFFunction:
                 return None
             g[s : s + self.batch] = gx.detach().cpu().numpy()
         return g
-
-
-def _maybe_torch():
-    try:
-        import torch
-    except ImportError:  # pragma: no cover - torch is a dependency
-        return None
-    return torch
 
 
 def normalize(g: np.ndarray) -> np.ndarray:

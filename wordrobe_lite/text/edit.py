@@ -1,6 +1,6 @@
 """CLIP-arithmetic editing of a garment: "longer", "sleeveless", "with a hood" (notebook 03_text_to_garment).
 
-WordRobe (Srivastava et al., CVPR 2024, §3.4) edits a garment with a *feature prompt* in three steps:
+WordRobe (Srivastava et al., ECCV 2024, §3.4) edits a garment with a *feature prompt* in three steps:
 
 1. mix the garment's embedding ψ with the feature prompt's text embedding ψ_feature:
    ``ψ_edit = w ψ + (1 - w) ψ_feature`` (then made a unit vector again, as every embedding is);

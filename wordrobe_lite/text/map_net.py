@@ -1,6 +1,6 @@
 """``MLP_map``: a CLIP-like embedding -> a garment latent, and the identities of the models it ties (notebook 03).
 
-WordRobe (Srivastava et al., CVPR 2024, §3.2) learns the map from embeddings to garment latents *without text*:
+WordRobe (Srivastava et al., ECCV 2024, §3.2) learns the map from embeddings to garment latents *without text*:
 it is trained on image embeddings ψ of textured renders paired with the garment's latent φ
 (`wordrobe_lite.text.pairs`), and queried with the *text* embedding of a prompt, which CLIP puts near the images it
 describes.  The network (§Implementation) is an MLP of 10 linear layers with a skip connection from the input to

@@ -2,7 +2,7 @@
 
 WordRobe §3.2 and §Implementation: AdamW, an L1 loss between the predicted and the encoder's latent, trained on
 the weak-supervision pairs (image embedding ψ of a textured render, latent φ of its garment; `wordrobe_lite.text.
-pairs`).  The loop follows `wordrobe_lite.text.lit`: a step's batch depends only on ``(seed, step)``, so a resumed
+pairs`).  The loop follows `wordrobe_lite.text.embedders.lit`: a step's batch depends only on ``(seed, step)``, so a resumed
 run gives the weights of an uninterrupted one; checkpoints are written atomically.
 
 * **Inputs** by ``config.supervision``: "weak" (the paper) draws ``batch_size`` training garments and one render
@@ -10,7 +10,7 @@ run gives the weights of an uninterrupted one; checkpoints are written atomicall
   ``text_share`` of the batch and a render for the rest.  ``input_noise`` > 0 adds Gaussian noise to the unit
   inputs and renormalises them.
 * **Targets** are the latents standardised by the training garments' mean and standard deviation (the network
-  un-standardises its output, `wordrobe_lite.text.mapping.MLPMap`).  Losses: "l1" (mean absolute error, the paper's
+  un-standardises its output, `wordrobe_lite.text.map_net.MLPMap`).  Losses: "l1" (mean absolute error, the paper's
   choice), "l2" (mean squared error) and "l1_cos" (L1 + ``cos_weight`` x (1 - cosine similarity)).
 * **Evaluation** (`evaluate`) on the held-out garments, in the latent model's own units: ``mse_image`` (every render
   of every held-out garment: the paper's MSE test), ``mse_text`` (every caption of them: what inference feeds the

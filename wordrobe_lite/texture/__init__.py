@@ -1,6 +1,6 @@
 """Texturing: composite depth rendering, image generators, projection into UV space (notebook 04).
 
-View-composited texturing after WordRobe (Srivastava et al., CVPR 2024, §3.3), one module per step:
+View-composited texturing after WordRobe (Srivastava et al., ECCV 2024, §3.3), one module per step:
 
 * `composite`: front | mirrored back orthographic maps (depth, positions, normals) in ONE image;
 * `generators`: depth + prompt -> image backends (embedded procedural, depth ControlNet);

@@ -1,6 +1,6 @@
 """The view composite: front and back orthographic views of a garment side by side in ONE image.
 
-WordRobe (Srivastava et al., CVPR 2024, §3.3) renders the garment's front and back depth maps next to each
+WordRobe (Srivastava et al., ECCV 2024, §3.3) renders the garment's front and back depth maps next to each
 other and asks a depth-conditioned generator for a single image of both: since both views are one sample of
 the image model, colours, pattern scale and lighting agree between them, and one pass textures almost the
 whole garment.  Notebook 04 walks through it.

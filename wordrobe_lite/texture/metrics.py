@@ -9,7 +9,7 @@
   renders of the textured mesh (ClipFace's protocol, WordRobe's Table 2);
 * **cross-view consistency**: for surface points several views see, the mean RGB distance between what the
   views painted there (0 when the views agree).  Text2Tex-style multiview painting is judged by it in
-  the WordRobe paper's comparison (Srivastava et al., CVPR 2024, §4).
+  the WordRobe paper's comparison (Srivastava et al., ECCV 2024, §4).
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """`texture_mesh`: text prompt -> textured garment, by view-composited texturing (notebook 04).
 
-WordRobe (Srivastava et al., CVPR 2024, §3.3): render the front and mirrored back depth side by side, let a
+WordRobe (Srivastava et al., ECCV 2024, §3.3): render the front and mirrored back depth side by side, let a
 depth-conditioned generator paint both in one image, and project that image into a UV atlas; inpaint the
 few texels neither view sees.  ``method`` picks the variant:
 

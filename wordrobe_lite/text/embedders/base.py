@@ -1,6 +1,6 @@
 """The embedder protocol: text and images into one space of unit vectors (notebook 03).
 
-WordRobe (Srivastava et al., CVPR 2024) maps CLIP embeddings (Radford et al. 2021) of prompts and renders to garment
+WordRobe (Srivastava et al., ECCV 2024) maps CLIP embeddings (Radford et al. 2021) of prompts and renders to garment
 latents.  Here every backend is an `Embedder`:
 
 * ``embed_text(list[str]) -> (N, D)`` and ``embed_image(list[image]) -> (N, D)`` float32 tensors of unit vectors in

@@ -9,7 +9,7 @@ computed once, when the data is built.
 
 **Data** (`build_pool`, cached in ``DATA/train`` and ``DATA/eval``, one ``.npz`` per category written atomically, so
 an interrupted build resumes): for each training garment of each category (procedural garments, seeds derived from
-the training seed) ``photo_views`` textured renders and ``sketch_views`` sketches (`wordrobe_lite.text.renders`),
+the training seed) ``photo_views`` textured renders and ``sketch_views`` sketches (`wordrobe_lite.text.embedders.renders`),
 each with ``caption_variants`` captions: the garment's geometry captions joined with the render's texture prompt for
 photos, the geometry captions alone for sketches (a sketch shows shape, not colour).  Held-out garments (other seeds,
 all categories) with fresh views make the evaluation pool.
@@ -39,7 +39,7 @@ from ... import fileio, runs
 from ...config import EmbedderConfig
 from ...data.dataset import derive_seed
 from ...garments import CATEGORIES
-from ...garments import build_garment as generate
+from ...garments import build_garment
 from ...garments.params import check_category
 from ...geometry.topology import boundary_loops
 from ...runs import CHECKPOINT
@@ -79,7 +79,7 @@ def render_garment(category: str, gseed: int, n_photo: int, n_sketch: int, varia
                    tight_share: float) -> dict:
     """Renders of one garment: ``images`` (list of (S, S, 3) uint8), ``kind``, ``captions`` (lists of ``variants``
     strings) and ``prompts`` (the texture prompt of each photo, "" for sketches)."""
-    g = generate(category, gseed)
+    g = build_garment(category, gseed)
     loops = boundary_loops(g.mesh)
     out = {"images": [], "kind": [], "captions": [], "prompts": []}
 

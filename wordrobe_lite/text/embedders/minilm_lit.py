@@ -1,13 +1,13 @@
 """The embedded default embedder "minilm-lit" and its model files (notebook 03).
 
-A locked all-MiniLM-L6-v2 text tower and a small CNN image tower trained to meet it (`wordrobe_lite.text.towers`;
+A locked all-MiniLM-L6-v2 text tower and a small CNN image tower trained to meet it (`wordrobe_lite.text.embedders.towers`;
 LiT, Zhai et al. 2022).  The shipped weights, ``wordrobe_lite/assets/embedder_default.pt`` (`DEFAULT_ASSET`), are
 written by `export_asset` from a run of ``wordrobe train embedder`` (``experiments/train_embedder.sh``).
 
 A model file holds (``torch.load(weights_only=True)``: plain tensors and containers): ``format`` `ASSET_FORMAT`,
 ``version`` `ASSET_VERSION`, ``config`` (`EmbedderConfig.to_dict`), ``seed``, ``model`` (image-tower weights, fp16 by
 default), ``logit_scale``, ``means`` (``text`` and ``image``: the modality means of the training renders and
-captions, see the modality gap in `wordrobe_lite.text.embedder`), ``text_tower`` (which MiniLM) and ``info``.
+captions, see the modality gap in `wordrobe_lite.text.embedders.base`), ``text_tower`` (which MiniLM) and ``info``.
 
 The identity's ``version`` is ``"<ASSET_VERSION>.<12 hex digits>"``: a SHA-256 of the weights as used (float32),
 the means and the text tower's name, so any retraining gives a new identity.

@@ -2,7 +2,7 @@
 
 A generator turns a rendered depth image of a garment plus a text prompt into an RGB image of the same
 size.  WordRobe renders one side-by-side composite (front | mirrored back) and makes ONE depth-conditioned
-ControlNet call so that both sides agree (Srivastava et al., CVPR 2024, Sec. 3.4); generators must not
+ControlNet call so that both sides agree (Srivastava et al., ECCV 2024, Sec. 3.4); generators must not
 rely on that layout, though: they receive an optional per-pixel `surface` position instead, and they work
 for any image size (single views, 2x2 composites of the multiview baseline).
 """

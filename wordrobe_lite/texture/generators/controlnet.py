@@ -1,6 +1,6 @@
 """The real texture backend: Stable Diffusion 1.5 + depth ControlNet, loaded offline (notebook 04).
 
-WordRobe (Srivastava et al., CVPR 2024, Sec. 3.4) renders the garment's depth from the front and the back,
+WordRobe (Srivastava et al., ECCV 2024, Sec. 3.4) renders the garment's depth from the front and the back,
 puts the two side by side and asks a depth-conditioned ControlNet (Zhang et al., ICCV 2023) for ONE image,
 so that both halves share style and colours.  This module wraps diffusers'
 `StableDiffusionControlNetPipeline` with ``lllyasviel/sd-controlnet-depth``.

@@ -1,6 +1,6 @@
 """The embedded texture backend: a text-driven, depth-aware procedural generator (notebook 04).
 
-It stands in for the depth ControlNet of WordRobe (Srivastava et al., CVPR 2024) on machines without
+It stands in for the depth ControlNet of WordRobe (Srivastava et al., ECCV 2024) on machines without
 Stable Diffusion weights and produces the same kind of image (same size as the depth render, garment
 inside the mask, neutral background outside), so the projection code is identical for both backends.
 
