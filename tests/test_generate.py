@@ -84,6 +84,16 @@ def test_generate_writes_loadable_files(first, tmp_path):
     assert len(obj.faces) == len(res.mesh.faces) and obj.visual.uv.shape == (len(obj.vertices), 2)
     assert obj.visual.material.image.size == (TEX, TEX)
     assert "map_Kd texture.png" in (out / "garment.mtl").read_text()
+    # welded: loaded without merging (the file's own v order), the garment has the pieces and openings of the
+    # mesh it was made from, not one piece per UV chart
+    from wordrobe_lite.geometry.topology import boundary_loops, n_components
+
+    raw = trimesh.load(out / "garment.obj", process=False, maintain_order=True, force="mesh")
+    rep = json.loads((out / "report.json").read_text())
+    assert len(raw.vertices) == rep["export"]["welded_vertices"] < rep["export"]["uv_vertices"]
+    assert n_components(raw) == rep["export"]["pieces"] == rep["mesh"]["components"]
+    assert len(boundary_loops(raw)) == rep["export"]["openings"] == rep["mesh"]["boundary_loops"]
+    assert rep["texture"]["n_charts"] <= 8 and rep["texture"]["uv_distortion"]["flipped"] < 0.01
     # GLB: a glTF viewer's view of it
     glb = trimesh.load(out / "garment.glb")
     geom = list(glb.geometry.values()) if isinstance(glb, trimesh.Scene) else [glb]

@@ -132,7 +132,7 @@ def test_uv_reuse_versus_xatlas(fakes):
     # tiled UVs and missing UVs
     tiled = _plane_with_uvs(lambda uv: uv * 3)
     assert not check_uvs(tiled.visual.uv, tiled.faces, len(tiled.vertices))[0]
-    assert make_atlas(fakes.tube(), resolution=128).reason.startswith("projection charts (the mesh has no UVs")
+    assert make_atlas(fakes.tube(), resolution=128).reason.startswith("garment panels (the mesh has no UVs")
     with pytest.raises(ValueError, match="unwrap"):
         make_atlas(fakes.tube(), unwrap="lscm")
 
@@ -148,11 +148,11 @@ def _mc_hemisphere(n=40):
     return mc
 
 
-@pytest.mark.parametrize("unwrap, max_charts", [("xatlas", 12), ("projection", 40)])
+@pytest.mark.parametrize("unwrap, max_charts", [("xatlas", 12), ("projection", 40), ("panels", 2)])
 def test_unwraps_keep_a_marching_cubes_mesh_in_few_sound_charts(unwrap, max_charts):
     mc = _mc_hemisphere()
     atlas = make_atlas(mc, resolution=256, padding=2, unwrap=unwrap)
-    assert not atlas.reused and atlas.reason.startswith(unwrap)
+    assert not atlas.reused and atlas.reason.startswith({"panels": "garment panels"}.get(unwrap, unwrap))
     assert atlas.n_charts <= max_charts
     big = np.bincount(atlas.chart)
     assert big.max() > 0.1 * len(atlas.faces)  # the bulk lies in large charts, not splinters

@@ -112,7 +112,10 @@ def test_export_files_load_back_with_their_texture(fakes, tmp_path):
     assert isinstance(obj, trimesh.Trimesh) and len(obj.faces) == len(res.atlas.faces)
     img = np.asarray(obj.visual.material.image.convert("RGB"))
     assert np.array_equal(img, res.texture)
-    assert np.allclose(obj.visual.uv, res.atlas.uv, atol=1e-6)
+    # the OBJ is welded (one v per surface point, f v/vt); trimesh splits it again at the UV seams on load,
+    # so compare corner by corner
+    assert np.allclose(obj.visual.uv[obj.faces], res.atlas.uv[res.atlas.faces], atol=1e-6)
+    assert np.allclose(obj.vertices[obj.faces], res.atlas.vertices[res.atlas.faces], atol=1e-6)
     glb = trimesh.load(tmp_path / "garment.glb")
     geom = list(glb.geometry.values())[0] if isinstance(glb, trimesh.Scene) else glb
     tex = geom.visual.material.baseColorTexture

@@ -25,8 +25,9 @@ the few unseen texels inpainted over the surface).  Steps:
 6. **export** (`Result.write`): the files below, written into a temporary folder beside ``out`` and renamed into
    place at the end (nothing half-written; an existing non-empty ``out`` is replaced only with ``overwrite``).
 
-Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres, one UV per vertex), ``garment.glb``
-(binary glTF, texture embedded), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
+Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres; welded: one ``v`` per surface point
+and ``f v/vt``, so it loads as one piece, ready for a cloth simulator), ``garment.glb`` (binary glTF, texture
+embedded, split at the UV seams as glTF needs, with each vertex's garment.obj index in ``_WELD_INDEX``), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
 numpy rasteriser of the texturing code: no GL needed), ``latent.npz`` (``latent`` and the embedding ``psi`` it was
 mapped from: what ``wordrobe edit`` continues from) and ``report.json`` (prompts, seed, resolutions, identities of
 the embedder, mapping, latent model and texture generator, timings per step in seconds, mesh statistics).  The
@@ -317,13 +318,13 @@ class Result:
     def files(self) -> dict:
         """{name: bytes} of every file except report.json, and the seconds it took (the "export" step)."""
         from .fileio import npz_bytes, png_bytes
-        from .texture.export import mtl_text, obj_text
+        from .texture.export import glb_bytes, mtl_text, obj_text
 
         t = time.perf_counter()
         m = self.mesh
         files = {"garment.obj": obj_text(m.vertices, m.faces, m.visual.uv).encode(),
                  "garment.mtl": mtl_text().encode(), "texture.png": png_bytes(self.texture),
-                 "garment.glb": m.export(file_type="glb"), "preview.png": png_bytes(self.preview())}
+                 "garment.glb": glb_bytes(m), "preview.png": png_bytes(self.preview())}
         arrays = {"latent": np.asarray(self.latent, np.float64)}
         if self.psi is not None:
             arrays["psi"] = np.asarray(self.psi, np.float64)
@@ -335,7 +336,9 @@ class Result:
         timings["export"] = round(export_s, 4)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         self.report["timings"] = timings
-        return {**self.report, "files": list(FILES)}
+        from .texture.export import export_summary
+
+        return {**self.report, "export": export_summary(self.mesh.vertices, self.mesh.faces), "files": list(FILES)}
 
     def write(self, out, overwrite: bool = False) -> Path:
         """Write the garment's files (module docstring) into ``out`` all at once; returns ``out``."""
@@ -416,7 +419,7 @@ class Commit:
 
 # ----------------------------------------------------------------------------------------------------- generate
 #: What report.json's ``texture`` keeps of the texturing report.
-TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason",
+TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason", "uv_distortion",
                        "coverage_before_inpainting", "coverage_after_inpainting", "coverage_well_seen", "seam",
                        "cross_view_consistency")
 

@@ -25,6 +25,7 @@ from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
 from ..geometry.mesh import check_mesh as _check_mesh, face_normals
 from .project import MIN_COS, blend, project, texel_map, vertex_normals
+from .flatten import distortion
 from .uv import make_atlas
 
 METHODS = ("composite", "composite4", "multiview")
@@ -53,6 +54,7 @@ class TextureResult:
     seed: int
     understood: dict = field(default_factory=dict)
     ignored: list = field(default_factory=list)
+    uv_distortion: dict = field(default_factory=dict)  # `flatten.distortion` of the atlas (density, stretch)
     multiview: dict | None = None  # multiview only: candidates, chosen views, refinement (MultiviewPlan)
 
     def report(self) -> dict:
@@ -75,7 +77,7 @@ class TextureResult:
             "understood": self.understood, "ignored": self.ignored,
             "resolution": int(self.texture.shape[0]), "n_faces": int(len(self.atlas.faces)),
             "n_charts": int(self.atlas.n_charts), "uv_reused": bool(self.atlas.reused),
-            "uv_reason": self.atlas.reason, "n_generator_calls": len(self.views),
+            "uv_reason": self.atlas.reason, "uv_distortion": self.uv_distortion, "n_generator_calls": len(self.views),
             "coverage_before_inpainting": self.coverage, "coverage_after_inpainting": self.coverage_after,
             "coverage_well_seen": self.coverage_well_seen,
             "seam": self.seam,
@@ -128,14 +130,15 @@ def textured_trimesh(atlas, texture: np.ndarray):
 
 def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composite", resolution: int | None = 1024,
                  seed: int = 0, config: TextureConfig | None = None, progress: bool = True,
-                 unwrap: str = "auto", pack: str = "shelf") -> TextureResult:
+                 unwrap: str = "auto", pack: str = "xatlas") -> TextureResult:
     """Texture a garment mesh from a text prompt (notebook 04); see the module docstring for the methods.
 
     ``backend``: "procedural" (default, embedded), "controlnet", or any object with the generator protocol
     ``generate(depth, mask, prompt, seed, surface=None, normals=None)``.  ``resolution`` overrides
     ``config.resolution`` (None keeps it).  ``unwrap`` picks the UV atlas of a mesh without usable UVs
-    (`uv.make_atlas`: "auto" = projection charts, xatlas if they fail; "projection"; "xatlas") and ``pack`` how
-    projection charts are packed ("shelf", or "xatlas": fuller, see `uv.projection_atlas`).  Same inputs and
+    (`uv.make_atlas`: "auto" = garment panels, then projection charts, then xatlas, each if the one before fails;
+    "panels"; "projection"; "xatlas") and ``pack`` how the charts are packed ("xatlas": fuller; "shelf": charts
+    upright, side by side).  Same inputs and
     seed give the same texture.
     """
     from tqdm.auto import tqdm
@@ -221,6 +224,7 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
 
     seam = seam_discontinuity(atlas, texture, label[nt + nv:], seed=seed)
     consistency = cross_view_consistency(all_c[:nt], all_w[:nt])
+    uv_distortion = distortion(atlas.vertices, atlas.faces, atlas.uv, atlas.chart)
     t = tick("metrics", t)
     out_mesh = textured_trimesh(atlas, texture)
     timings["assemble"] = time.perf_counter() - t
@@ -234,4 +238,4 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
         label=label_tex.reshape(r, r), seam=seam, consistency=consistency, timings=timings, prompt=prompt,
         method=method, backend=str(getattr(first, "backend", "") or getattr(gen, "name", "custom")),
         seed=int(seed), understood=dict(getattr(first, "understood", {}) or {}),
-        ignored=list(getattr(first, "ignored", []) or []), multiview=multiview_plan)
+        ignored=list(getattr(first, "ignored", []) or []), multiview=multiview_plan, uv_distortion=uv_distortion)

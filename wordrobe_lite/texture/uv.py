@@ -17,6 +17,7 @@ import numpy as np
 
 from ..geometry.mesh import clean
 from ..geometry.topology import face_components
+from .flatten import arap, lscm, panel_labels, signed_uv_areas
 from .raster import coverage_count
 
 
@@ -111,6 +112,11 @@ def mesh_uvs(mesh):
     return None if uv is None else np.asarray(uv, dtype=np.float64)
 
 
+#: Rounds of as-rigid-as-possible relaxation after the conformal map of each garment panel (`panel_atlas`).
+ARAP_ITERATIONS = 8
+#: UV unwraps of `make_atlas`: "auto" = garment panels, then projection charts, then xatlas.
+UNWRAPS = ("auto", "panels", "projection", "xatlas")
+
 _AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64)
 
 
@@ -136,6 +142,46 @@ def _shelf_pack(sizes: np.ndarray, pad: float, width: float):
         x += w + pad
         shelf = max(shelf, h)
     return offsets, y + shelf + 2 * pad
+
+
+def _rotate_to_principal_axes(uv: np.ndarray, vchart: np.ndarray, n_charts: int) -> np.ndarray:
+    """Rotate each chart (vertices labelled by ``vchart``) to its principal axes (a rotation keeps orientation)."""
+    cnt = np.bincount(vchart, minlength=n_charts).astype(np.float64)
+    mean = np.stack([np.bincount(vchart, uv[:, k], n_charts) for k in range(2)], axis=1) / cnt[:, None]
+    d = uv - mean[vchart]
+    cxx = np.bincount(vchart, d[:, 0] ** 2, n_charts)
+    cyy = np.bincount(vchart, d[:, 1] ** 2, n_charts)
+    cxy = np.bincount(vchart, d[:, 0] * d[:, 1], n_charts)
+    ang = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
+    c, s_ = np.cos(ang)[vchart], np.sin(ang)[vchart]
+    return np.stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]], axis=1)
+
+
+def _shelf_pack_charts(uv: np.ndarray, vchart: np.ndarray, n_charts: int, resolution: int,
+                       padding: int) -> np.ndarray:
+    """Shelf-pack the charts at one common texel density into the unit square, ``padding`` texels apart."""
+    lo = np.full((n_charts, 2), np.inf)
+    hi = np.full((n_charts, 2), -np.inf)
+    np.minimum.at(lo, vchart, uv)
+    np.maximum.at(hi, vchart, uv)
+    sizes = hi - lo
+    uv = uv - lo[vchart]
+    # find the strip width giving the smallest square; padding is in texels of the final square
+    side = np.sqrt((sizes[:, 0] * sizes[:, 1]).sum()) * 1.3
+    best = None
+    for _ in range(2):
+        pad = padding * side / resolution
+        base = np.sqrt(((sizes[:, 0] + pad) * (sizes[:, 1] + pad)).sum())
+        for k in np.linspace(0.8, 1.6, 9):
+            width = max(base * k, sizes[:, 0].max() + 2 * pad)
+            offs, height = _shelf_pack(sizes, pad, width)
+            sq = max(width, height)
+            if best is None or sq < best[0]:
+                best = (sq, offs)
+        side = best[0]
+        best = None if _ == 0 else best
+    side, offs = best
+    return (uv + offs[vchart]) / side
 
 
 def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iters: int = 4,
@@ -192,37 +238,8 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
     b = bases[chart_label[vchart]]                              # (V', 2, 3)
     uv = np.einsum("nij,nj->ni", b, v[src])
     # rotate each chart to its principal axes (a rotation keeps the orientation)
-    cnt = np.bincount(vchart, minlength=n_charts).astype(np.float64)
-    mean = np.stack([np.bincount(vchart, uv[:, k], n_charts) for k in range(2)], axis=1) / cnt[:, None]
-    d = uv - mean[vchart]
-    cxx = np.bincount(vchart, d[:, 0] ** 2, n_charts)
-    cyy = np.bincount(vchart, d[:, 1] ** 2, n_charts)
-    cxy = np.bincount(vchart, d[:, 0] * d[:, 1], n_charts)
-    ang = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
-    c, s_ = np.cos(ang)[vchart], np.sin(ang)[vchart]
-    uv = np.stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]], axis=1)
-    lo = np.full((n_charts, 2), np.inf)
-    hi = np.full((n_charts, 2), -np.inf)
-    np.minimum.at(lo, vchart, uv)
-    np.maximum.at(hi, vchart, uv)
-    sizes = hi - lo
-    uv -= lo[vchart]
-    # pack: find the strip width giving the smallest square; padding is in texels of the final square
-    side = np.sqrt((sizes[:, 0] * sizes[:, 1]).sum()) * 1.3
-    best = None
-    for _ in range(2):
-        pad = padding * side / resolution
-        base = np.sqrt(((sizes[:, 0] + pad) * (sizes[:, 1] + pad)).sum())
-        for k in np.linspace(0.8, 1.6, 9):
-            width = max(base * k, sizes[:, 0].max() + 2 * pad)
-            offs, height = _shelf_pack(sizes, pad, width)
-            sq = max(width, height)
-            if best is None or sq < best[0]:
-                best = (sq, offs)
-        side = best[0]
-        best = None if _ == 0 else best
-    side, offs = best
-    uv = (uv + offs[vchart]) / side
+    uv = _rotate_to_principal_axes(uv, vchart, n_charts)
+    uv = _shelf_pack_charts(uv, vchart, n_charts, resolution, padding)
     if pack == "xatlas":
         vmap, faces, uv = xatlas_pack(uv, faces, resolution, padding)
         src = src[vmap]
@@ -230,6 +247,63 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
         return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "projection charts, xatlas packing", src)
     return Atlas(v[src], faces, uv, chart.astype(np.int32), int(n_charts), False,
                  "projection charts", src)
+
+
+def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "shelf") -> Atlas:
+    """A garment's atlas like its sewing pattern: front and back panels, cut at the silhouette and laid flat.
+
+    `flatten.panel_labels` cuts the cleaned mesh at its side seams (the silhouette seen from the front, where the
+    composite's two views meet), `flatten.lscm` flattens each panel conformally, and each panel is turned upright
+    (its 3D +Y up the texture; the back seen from behind, so it is not mirrored) and packed at one texel density.
+    A tee or a dress gets 2-4 charts, trousers and skirts 2; ``distortion`` in the report measures the result.
+    Raises ValueError when a panel folds over (then `make_atlas` falls back to the projection charts).
+    """
+    if pack not in ("shelf", "xatlas"):
+        raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
+    m = clean_mesh(mesh)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces, dtype=np.int64)
+    if len(f) == 0:
+        raise ValueError("every face of the mesh is degenerate; nothing to unwrap")
+    chart, n_charts = panel_labels(v, f)
+    nv = len(v)
+    keys = chart[:, None].astype(np.int64) * nv + f
+    uniq, inv = np.unique(keys.reshape(-1), return_inverse=True)
+    faces = inv.reshape(-1, 3).astype(np.int64)
+    src = uniq % nv
+    vchart = (uniq // nv).astype(np.int64)
+    uv = np.zeros((len(src), 2))
+    fchart = chart.astype(np.int64)
+    for c in range(n_charts):
+        fc = faces[fchart == c]
+        used = np.unique(fc)
+        local = np.searchsorted(used, fc)
+        p = v[src[used]]
+        if len(fc) < 1:
+            continue
+        flat = lscm(p, local)
+        if signed_uv_areas(flat, local).sum() < 0:   # a pinned flip: mirror back
+            flat[:, 0] = -flat[:, 0]
+        relaxed = arap(p, local, flat, iterations=ARAP_ITERATIONS)
+        if (signed_uv_areas(relaxed, local) <= 0).mean() <= (signed_uv_areas(flat, local) <= 0).mean():
+            flat = relaxed
+        # upright: the rotation that best takes the panel's UVs to its (x, y) seen from its own side
+        fn = np.cross(p[local[:, 1]] - p[local[:, 0]], p[local[:, 2]] - p[local[:, 0]])
+        back = fn[:, 2].sum() < 0
+        target = np.stack([-p[:, 0] if back else p[:, 0], p[:, 1]], axis=1)
+        a, b = flat - flat.mean(0), target - target.mean(0)
+        ang = np.arctan2((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum(), (a * b).sum())
+        rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+        uv[used] = a @ rot.T
+    flipped = signed_uv_areas(uv, faces) <= 0
+    if flipped.mean() > 0.005:
+        raise ValueError(f"{flipped.mean():.1%} of the panels' triangles fold over")
+    uv = _shelf_pack_charts(uv, vchart, n_charts, resolution, padding)
+    if pack == "xatlas":
+        vmap, faces, uv = xatlas_pack(uv, faces, resolution, padding)
+        src = src[vmap]
+        chart = _charts_from_faces(faces, len(vmap))
+        return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "garment panels, xatlas packing", src)
+    return Atlas(v[src], faces, uv, fchart.astype(np.int32), int(n_charts), False, "garment panels", src)
 
 
 def xatlas_pack(uv: np.ndarray, faces: np.ndarray, resolution: int = 1024, padding: int = 4):
@@ -254,8 +328,8 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
                max_cost: float = 2.0, max_iterations: int = 1, pack: str = "shelf") -> Atlas:
     """UV atlas of a mesh (notebook 04): its own UVs when `check_uvs` accepts them, else a fresh unwrap.
 
-    ``unwrap``: "auto" tries the fast `projection_atlas` and falls back to xatlas if its layout fails
-    `check_uvs`; "projection" or "xatlas" force one.  ``padding`` texels between charts; xatlas gets
+    ``unwrap``: "auto" tries the garment's sewing-pattern-like `panel_atlas`, then the fast `projection_atlas`,
+    then xatlas, each time the previous layout fails `check_uvs`; "panels", "projection" or "xatlas" force one.  ``padding`` texels between charts; xatlas gets
     ``max_cost``/``max_iterations`` (higher: fewer, larger charts, slower).  ``pack`` ("shelf" or "xatlas")
     packs the projection charts (`projection_atlas`).
     """
@@ -263,8 +337,8 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
     f = np.asarray(mesh.faces, dtype=np.int64)
     if len(f) == 0:
         raise ValueError("the mesh has no faces; nothing to unwrap")
-    if unwrap not in ("auto", "projection", "xatlas"):
-        raise ValueError(f"unknown unwrap {unwrap!r}; use auto, projection or xatlas")
+    if unwrap not in UNWRAPS:
+        raise ValueError(f"unknown unwrap {unwrap!r}; use one of {', '.join(UNWRAPS)}")
     if pack not in ("shelf", "xatlas"):
         raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
     reason = "reuse disabled"
@@ -274,6 +348,19 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
             chart = _charts_from_faces(f, len(v))
             return Atlas(v, f, mesh_uvs(mesh), chart, int(chart.max()) + 1, True, reason,
                          np.arange(len(v)))
+    if unwrap in ("auto", "panels"):
+        try:
+            atlas = panel_atlas(mesh, resolution=resolution, padding=padding, pack=pack)
+            ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
+                                   vertices=atlas.vertices)
+        except ValueError as exc:
+            ok, why = False, str(exc)
+        if ok or unwrap == "panels":
+            if not ok:
+                raise ValueError(f"the garment-panel atlas failed: {why}; use unwrap='auto' or 'xatlas'")
+            atlas.reason = f"{atlas.reason} ({reason})"
+            return atlas
+        reason = f"{reason}; garment panels rejected: {why}"
     if unwrap in ("auto", "projection"):
         atlas = projection_atlas(mesh, resolution=resolution, padding=padding, pack=pack)
         ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
