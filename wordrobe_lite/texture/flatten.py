@@ -117,13 +117,10 @@ def arap(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, iterations: in
     for _ in range(int(iterations)):
         g = D @ out                                            # (2F, 2): rows x then y, columns u, v
         J = np.stack([g[:nf].T, g[nf:].T], axis=2).transpose(1, 0, 2)   # (F, 2 [u,v], 2 [x,y])
-        U, _s, Vt = np.linalg.svd(J)
-        R = U @ Vt
-        bad = np.linalg.det(R) < 0                             # reflection: flip the smaller singular direction
-        if bad.any():
-            U2 = U[bad].copy()
-            U2[:, :, 1] *= -1
-            R[bad] = U2 @ Vt[bad]
+        # the closest rotation to a 2x2 matrix in closed form (its polar decomposition's rotation)
+        ang = np.arctan2(J[:, 1, 0] - J[:, 0, 1], J[:, 0, 0] + J[:, 1, 1])
+        c, s_ = np.cos(ang), np.sin(ang)
+        R = np.stack([np.stack([c, -s_], 1), np.stack([s_, c], 1)], 1)
         target = np.concatenate([R[:, :, 0], R[:, :, 1]])      # (2F, 2): d/dx and d/dy of (u, v)
         rhs = D.T @ (target * w[:, None])
         rhs = rhs - M[:, [0]] @ out[[0]]
@@ -164,8 +161,12 @@ def distortion(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, chart: n
         jy = (du2 - jx * dx2[:, None]) / dy2[:, None]             # d(uv)/dy
     J = np.stack([jx, jy], axis=2)[keep]
     w = area[keep] / area[keep].sum()
-    s = np.linalg.svd(J, compute_uv=False)
-    det = np.linalg.det(J)
+    # singular values of 2x2 matrices in closed form: s1 +- s2 = |conformal| +- |anticonformal part|
+    a, b, c, d = J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1]
+    q = 0.5 * np.hypot(a + d, c - b)
+    r = 0.5 * np.hypot(a - d, c + b)
+    s = np.stack([q + r, np.abs(q - r)], axis=1)
+    det = a * d - b * c
     dens = np.abs(det)
     dens = dens / max(float((dens * w).sum()), 1e-30)
 
