@@ -281,3 +281,25 @@ def test_models_and_requests_are_checked(models):
                                                                            G.TEXTURE_RESOLUTION)
     req, pic = G.check_request(None, "a skirt", "red plaid")
     assert pic is None and req.title == "shape: a skirt | texture: red plaid"
+
+
+def test_prepare_geometry_closes_pinholes_but_no_opening(fakes):
+    """A decoded UDF that misses zero over a few cm leaves a pinhole; the garment keeps its real openings."""
+    tube = fakes.tube().subdivide().subdivide()
+    c = tube.triangles_center
+    # punch a pinhole of about 3 cm through the side of the tube (radius 0.11-0.16 m: openings ~0.7-1.0 m)
+    hole = np.linalg.norm(c - (0.0, 1.1, c[:, 2].max()), axis=1) < 0.015
+    punched = trimesh.Trimesh(tube.vertices, tube.faces[~hole], process=False)
+    from wordrobe_lite.geometry.topology import boundary_loops
+
+    assert len(boundary_loops(punched)) == 3
+    out, info = G.prepare_geometry(punched, None)
+    assert info["holes_filled"] == 1 and len(boundary_loops(out)) == 2
+    assert abs(out.area - tube.area) / tube.area < 0.01
+    # the fan follows the winding: the filled surface stays consistently oriented (every edge shared twice
+    # is traversed once each way)
+    e = np.asarray(out.faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    assert len({tuple(x) for x in e.tolist()}) == len(e)
+    # the tube's own openings are never closed
+    out2, info2 = G.prepare_geometry(tube, None)
+    assert info2["holes_filled"] == 0 and len(boundary_loops(out2)) == 2

@@ -61,6 +61,9 @@ SIMPLIFY_FACES = 6000
 PACK = "xatlas"
 #: Connected components with less than this share of the surface area are dropped (MeshUDF specks).
 MIN_COMPONENT_SHARE = 0.005
+#: Boundary loops shorter than this (metres) are pinholes of the decoded UDF and are closed (`prepare_geometry`):
+#: the shortest real opening of the procedural training garments (a jumpsuit's sleeve end) is 0.35 m.
+HOLE_MAX_M = 0.3
 #: Meshing resolutions accepted (cells along the cube side); above 512 a decode takes many minutes on a CPU.
 RESOLUTION_RANGE = (8, 512)
 #: Preview views: (label, azimuth degrees, elevation degrees); azimuth 0 is the front, 90 the garment's left.
@@ -215,12 +218,12 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
 # ------------------------------------------------------------------------------------------------------ geometry
 def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: float = MIN_COMPONENT_SHARE):
     """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
-    ``min_share`` of the area dropped, quadric-decimated towards ``max_faces`` faces (None: not decimated)
-    with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
+    ``min_share`` of the area dropped, pinholes (boundary loops under `HOLE_MAX_M`) closed, quadric-decimated
+    towards ``max_faces`` faces (None: not decimated) with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
     import trimesh
 
     from .geometry.mesh import clean, compact, face_areas
-    from .geometry.topology import face_components
+    from .geometry.topology import face_components, fill_small_holes
 
     m = clean(mesh, height=1e-10)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
@@ -233,6 +236,7 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
     info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
     if not keep.all():
         v, f = compact(v, f[keep[comp]])
+    v, f, info["holes_filled"] = fill_small_holes(v, f, HOLE_MAX_M)
     if max_faces is not None and len(f) > int(max_faces):
         import fast_simplification
 

@@ -201,6 +201,33 @@ def drop_small_parts(mesh, share: float):
     return trimesh.Trimesh(v2, f2, process=False)
 
 
+def fill_small_holes(vertices: np.ndarray, faces: np.ndarray, max_length: float):
+    """Close the boundary loops shorter than ``max_length`` (the mesh's units) with a fan around their centroid.
+
+    A learnt UDF leaves pinholes where it does not quite reach zero; a garment's real openings (neck, sleeves,
+    hem, waist, legs) are far longer.  Each filling triangle follows the winding of the face it borders.
+    Returns ``(vertices (V + k, 3), faces (F + n, 3), k)`` with ``k`` the number of holes closed.
+    """
+    import trimesh
+
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    new_v, new_f, k = [v], [f], 0
+    n = len(v)
+    for loop in boundary_loops(trimesh.Trimesh(v, f, process=False)):
+        if len(loop) < 3:
+            continue
+        p = v[loop]
+        if float(np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1).sum()) >= max_length:
+            continue
+        c = n + k
+        new_v.append(p.mean(axis=0, keepdims=True))
+        # boundary edges run a -> b in their face's winding; the fan face takes them b -> a
+        new_f.append(np.stack([np.roll(loop, -1), loop, np.full(len(loop), c)], axis=1))
+        k += 1
+    return np.concatenate(new_v), np.concatenate(new_f), k
+
+
 def n_components(mesh) -> int:
     """Number of connected components (through shared vertices) of a mesh's faces."""
     faces, vertices = _faces_vertices(mesh)
