@@ -25,8 +25,9 @@ the few unseen texels inpainted over the surface).  Steps:
 6. **export** (`Result.write`): the files below, written into a temporary folder beside ``out`` and renamed into
    place at the end (nothing half-written; an existing non-empty ``out`` is replaced only with ``overwrite``).
 
-Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres, one UV per vertex), ``garment.glb``
-(binary glTF, texture embedded), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
+Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres; welded: one ``v`` per surface point
+and ``f v/vt``, so it loads as one piece, ready for a cloth simulator), ``garment.glb`` (binary glTF, texture
+embedded, split at the UV seams as glTF needs, with each vertex's garment.obj index in ``_WELD_INDEX``), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
 numpy rasteriser of the texturing code: no GL needed), ``latent.npz`` (``latent`` and the embedding ``psi`` it was
 mapped from: what ``wordrobe edit`` continues from) and ``report.json`` (prompts, seed, resolutions, identities of
 the embedder, mapping, latent model and texture generator, timings per step in seconds, mesh statistics).  The
@@ -58,11 +59,11 @@ from . import __version__, fileio
 from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
 from .geometry.mesh import clean, compact, face_areas
-from .geometry.topology import boundary_loops, face_components, n_components
+from .geometry.topology import boundary_loops, face_components, fill_small_holes, n_components
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
 from .text.embedders.images import load_image, square_resize, to_rgb
-from .texture.export import mtl_text, obj_text
+from .texture.export import export_summary, glb_bytes, mtl_text, obj_text
 from .texture.pipeline import resolve_generator, texture_mesh
 from .texture.preview import render_textured
 
@@ -75,6 +76,9 @@ SIMPLIFY_FACES = 6000
 PACK = "xatlas"
 #: Connected components with less than this share of the surface area are dropped (MeshUDF specks).
 MIN_COMPONENT_SHARE = 0.005
+#: Boundary loops shorter than this (metres) are pinholes of the decoded UDF and are closed (`prepare_geometry`):
+#: the shortest real opening of the procedural training garments (a jumpsuit's sleeve end) is 0.35 m.
+HOLE_MAX_M = 0.3
 #: Meshing resolutions accepted (cells along the cube side); above 512 a decode takes many minutes on a CPU.
 RESOLUTION_RANGE = (8, 512)
 #: Preview views: (label, azimuth degrees, elevation degrees); azimuth 0 is the front, 90 the garment's left.
@@ -216,8 +220,8 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
 # ------------------------------------------------------------------------------------------------------ geometry
 def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: float = MIN_COMPONENT_SHARE):
     """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
-    ``min_share`` of the area dropped, quadric-decimated towards ``max_faces`` faces (None: not decimated)
-    with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
+    ``min_share`` of the area dropped, pinholes (boundary loops under `HOLE_MAX_M`) closed, quadric-decimated
+    towards ``max_faces`` faces (None: not decimated) with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
     m = clean(mesh, height=1e-10)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
     info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
@@ -229,6 +233,7 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
     info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
     if not keep.all():
         v, f = compact(v, f[keep[comp]])
+    v, f, info["holes_filled"] = fill_small_holes(v, f, HOLE_MAX_M)
     if max_faces is not None and len(f) > int(max_faces):
         # Garland-Heckbert quadric collapses; preserve_border keeps the open garment boundaries untouched
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
@@ -307,7 +312,7 @@ class Result:
         m = self.mesh
         files = {"garment.obj": obj_text(m.vertices, m.faces, m.visual.uv).encode(),
                  "garment.mtl": mtl_text().encode(), "texture.png": png_bytes(self.texture),
-                 "garment.glb": m.export(file_type="glb"), "preview.png": png_bytes(self.preview())}
+                 "garment.glb": glb_bytes(m), "preview.png": png_bytes(self.preview())}
         arrays = {"latent": np.asarray(self.latent, np.float64)}
         if self.psi is not None:
             arrays["psi"] = np.asarray(self.psi, np.float64)
@@ -319,7 +324,7 @@ class Result:
         timings["export"] = round(export_s, 4)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         self.report["timings"] = timings
-        return {**self.report, "files": list(FILES)}
+        return {**self.report, "export": export_summary(self.mesh.vertices, self.mesh.faces), "files": list(FILES)}
 
     def write(self, out, overwrite: bool = False) -> Path:
         """Write the garment's files (module docstring) into ``out`` all at once; returns ``out``."""
@@ -396,7 +401,7 @@ class Commit:
 
 # ----------------------------------------------------------------------------------------------------- generate
 #: What report.json's ``texture`` keeps of the texturing report.
-TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason",
+TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason", "uv_distortion",
                        "coverage_before_inpainting", "coverage_after_inpainting", "coverage_well_seen", "seam",
                        "cross_view_consistency")
 
