@@ -93,7 +93,6 @@ def throughput(space, n: int, folded: bool) -> float:
 
 
 def main(argv=None) -> None:
-    import numpy as np
     import torch
 
     from wordrobe_lite.config import LatentConfig

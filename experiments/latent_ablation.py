@@ -67,7 +67,7 @@ def variant_config(name: str, base=None):
 
 
 def _finished(run: Path, config) -> bool:
-    from wordrobe_lite.latent.checkpoint import CHECKPOINT, read_checkpoint
+    from wordrobe_lite.runs import CHECKPOINT, read_checkpoint
 
     if not (run / CHECKPOINT).is_file():
         return False
@@ -81,7 +81,7 @@ def run_variant(name: str, data: Path, out: Path, args) -> list[dict]:
     """Train (or resume / skip) and evaluate one variant; returns its result rows."""
     from wordrobe_lite import fileio
     from wordrobe_lite.latent.evaluate import evaluate_latent, write_result
-    from wordrobe_lite.latent.checkpoint import CHECKPOINT
+    from wordrobe_lite.runs import CHECKPOINT
     from wordrobe_lite.latent.train import train_latent
 
     config = variant_config(name)

@@ -44,7 +44,7 @@ def main():
     torch.set_num_threads(args.threads)
     from wordrobe_lite.config import LatentConfig
     from wordrobe_lite.latent.evaluate import evaluate_latent, write_result
-    from wordrobe_lite.latent.checkpoint import CHECKPOINT
+    from wordrobe_lite.runs import CHECKPOINT
     from wordrobe_lite.latent.train import train_latent
 
     cfg = dataclasses.replace(LatentConfig.preset(args.preset), **parse_sets(args.set))

@@ -149,7 +149,8 @@ def test_export_then_read_round_trips(tmp_path):
 def test_the_shipped_model_files_are_read_and_rewritten_byte_for_byte(name):
     from wordrobe_lite.latent import checkpoint as latent
     from wordrobe_lite.paths import ASSETS
-    from wordrobe_lite.text import mapping, minilm_lit
+    from wordrobe_lite.text import mapping
+    from wordrobe_lite.text.embedders import minilm_lit
 
     fmt = {"latent_default.pt": latent.ASSET_FORMAT, "embedder_default.pt": minilm_lit.ASSET_FORMAT,
            "mapping_default.pt": mapping.ASSET_FORMAT}[name]

@@ -12,8 +12,8 @@ from pathlib import Path
 import torch
 
 from ..config import CycleConfig, LatentConfig
-from ..latent.checkpoint import CHECKPOINT
-from ..latent.cycle import CHECKPOINT as CYCLE_CHECKPOINT, refine_encoder
+from ..runs import CHECKPOINT
+from ..latent.cycle import refine_encoder
 from ..latent.train import train_latent
 from . import group_subparsers
 
@@ -100,7 +100,7 @@ def _train_cycle(args) -> int:
         config = dataclasses.replace(config, contrast=args.contrast)
     if args.threads:
         torch.set_num_threads(args.threads)
-    if (Path(args.out) / CYCLE_CHECKPOINT).is_file() and not args.resume:
+    if (Path(args.out) / CHECKPOINT).is_file() and not args.resume:
         raise ValueError(f"{args.out} already holds a cycle run; pass --resume to continue it, or another --out")
     path = refine_encoder(args.model, args.data, args.out, config, seed=args.seed, resume=True,
                           progress=not args.no_progress)
