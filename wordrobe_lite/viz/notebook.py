@@ -71,3 +71,8 @@ def show_grid(images, row_labels, col_labels, title: str = "", cell: float = 1.6
         fig.suptitle(title)
     plt.tight_layout()
     plt.show()
+
+
+def tile(label, mesh):
+    """A gallery item ``(label, mesh)``, or ``(label + " (empty)", None)`` when the mesh has no faces."""
+    return (label, mesh) if len(mesh.faces) else (label + " (empty)", None)
