@@ -172,3 +172,41 @@ def test_level_slices_are_udfs_of_the_two_levels():
     assert 0 <= s["udf_coarse"].min() and s["udf_fine"].max() <= model.udf_clip + 1e-6
     np.testing.assert_allclose(s["logit_fine"], s["logit_coarse"], atol=1e-6)   # the fine residual starts at zero
     assert s["extent"][0] < s["extent"][1] and s["extent"][2] < s["extent"][3]
+
+
+def test_project_front_view_is_x_right_y_up():
+    from wordrobe_lite.viz.garment_figures import project
+
+    u, v = project([[0.3, 1.2, -0.4]], "front")
+    assert u[0] == pytest.approx(0.3) and v[0] == pytest.approx(1.2)
+
+
+def test_expected_loops_follow_the_parts():
+    from wordrobe_lite.viz.garment_figures import expected_loops
+
+    assert [expected_loops(c) for c in ("tee", "skirt_2_panels", "pants_straight_sides", "jumpsuit")] == [4, 2, 3, 5]
+    assert expected_loops("jacket") == 3                      # the front opening joins neckline and hem
+
+
+def test_slice_grid_covers_the_mesh_on_its_plane():
+    from wordrobe_lite.viz.garment_figures import slice_grid
+
+    box = trimesh.creation.box(extents=(0.4, 0.8, 0.2))
+    pts, shape, ext, step = slice_grid(box, axis=2, offset=0.05, pad=0.1, px=20)
+    assert len(pts) == shape[0] * shape[1]
+    np.testing.assert_allclose(pts[:, 2], 0.05)
+    assert step == pytest.approx(1.0 / 20)                   # the longer side: 0.8 + 2 * 0.1
+    assert ext[0] == pytest.approx(-0.3) and ext[2] == pytest.approx(-0.5) and ext[3] >= 0.5 - 1e-9
+    side, _, _, _ = slice_grid(box, axis=0, px=10)
+    np.testing.assert_allclose(side[:, 0], 0.0)
+
+
+def test_to_uv_places_texel_values():
+    from wordrobe_lite.viz.texture_figures import to_uv
+
+    texels = SimpleNamespace(index=np.array([0, 5, 8]))
+    img = to_uv(np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]), texels, 3, np.nan)
+    assert img.shape == (3, 3, 2)
+    np.testing.assert_array_equal(img[1, 2], [3.0, 4.0])
+    np.testing.assert_array_equal(img[2, 2], [5.0, 6.0])
+    assert np.isnan(img[0, 1]).all()
