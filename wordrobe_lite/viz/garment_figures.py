@@ -58,7 +58,7 @@ def parameter_strip(category: str, name: str, values, seed: int, body, px_per_m:
     fig, axes = plt.subplots(1, len(values), figsize=(2.2 * len(values), 2.6), constrained_layout=True)
     out = []
     for ax, val in zip(np.atleast_1d(axes), values):
-        g = garments.generate(category, seed, overrides={name: val})
+        g = garments.build_garment(category, seed, overrides={name: val})
         out.append(g)
         render_in(ax, trimesh.util.concatenate([body, coloured(g.mesh, GARMENT_RGB)]), view, window, px_per_m)
         ax.set_title(f"{name} = {val:.2f}", fontsize=9)

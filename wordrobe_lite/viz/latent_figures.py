@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from ..garments.frame import to_network
+from ..geometry.frame import to_network
 from ..geometry.mesh import to_network_mesh
 from ..latent.models import logits_to_udf
 from . import render
