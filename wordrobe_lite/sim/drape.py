@@ -1,0 +1,269 @@
+"""Draping a garment on the body proxy with Newton's VBD cloth solver (``wordrobe drape``; notebook 05).
+
+The garment (canonical frame, metres, Y up) is welded by position (a mesh split at its UV seams would fall
+apart), checked (one piece, manifold edges, not too many particles), nudged out of the body where it starts
+inside, and simulated with `newton.solvers.SolverVBD` (vertex block descent; Chen et al., SIGGRAPH 2024) under
+gravity.  The body proxy collides as a static triangle mesh (`garments.body.body_mesh`) whose contact surface is
+grown by ``margin``; particles meet it through Newton's collision pipeline, refreshed every frame.
+
+`drape` returns a `DrapeResult`: the draped vertices in the input's own vertex order (same faces and UVs), one
+row of statistics per frame and the `metrics.drape_metrics` of the end state.  `write_outputs` writes
+draped.obj/.glb, preview.png (before | after) and report.json.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..garments.body import body_mesh, body_sdf
+from ..garments.frame import frame
+from ..garments.pose import estimate_arm_angle
+from . import metrics
+
+ENGINE = "newton"
+INSTALL_HINT = 'pip install -e ".[sim]"'
+
+
+class DrapeError(ValueError):
+    """A garment that cannot be draped, or a simulator that is not installed; the message says why."""
+
+
+@dataclass(frozen=True)
+class DrapeConfig:
+    """Simulation settings.  `tiny` is for tests; `default` is what ``wordrobe drape`` runs."""
+
+    seconds: float = 2.0             # simulated time
+    fps: int = 60                    # frames per simulated second (contacts are refreshed once a frame)
+    substeps: int = 5                # solver steps per frame
+    iterations: int = 5              # VBD iterations per step
+    density: float = 0.2             # cloth areal density, kg/m^2 (a cotton tee)
+    tri_ke: float = 1.0e4            # membrane (stretch) stiffness
+    tri_ka: float = 1.0e4            # area stiffness
+    tri_kd: float = 1.0e-4           # membrane damping
+    edge_ke: float = 5.0             # bending stiffness
+    edge_kd: float = 1.0e-2          # bending damping
+    particle_radius: float = 0.003   # m
+    margin: float = 0.002            # growth of the body's contact surface, m
+    contact_gap: float = 0.01        # contact detection distance beyond the surface, m
+    contact_ke: float = 1.0e4        # body contact stiffness
+    contact_kd: float = 1.0e-2       # body contact damping
+    contact_mu: float = 0.6          # body friction
+    body_voxel: float = 0.008        # marching-cubes cell of the body collider, m
+    max_particles: int = 12000       # larger garments are refused (decimate them first)
+    stop_when_settled: bool = True   # stop once the mean speed stays under metrics.SETTLED_SPEED for 0.25 s
+    arm_angle_deg: float | None = None  # body pose; None: read from the sleeves (T-pose without sleeves)
+
+    @classmethod
+    def tiny(cls) -> "DrapeConfig":
+        """A few frames, coarse collider: for tests and smoke runs."""
+        return cls(seconds=0.1, substeps=3, iterations=3, body_voxel=0.02, stop_when_settled=False)
+
+    @classmethod
+    def default(cls) -> "DrapeConfig":
+        return cls()
+
+    @classmethod
+    def preset(cls, name: str) -> "DrapeConfig":
+        if name not in PRESETS:
+            raise ValueError(f"unknown drape preset {name!r}; use one of {', '.join(PRESETS)}")
+        return getattr(cls, name)()
+
+    def replace(self, **changes) -> "DrapeConfig":
+        return dataclasses.replace(self, **changes)
+
+
+PRESETS = ("tiny", "default")
+
+
+@dataclass
+class DrapeResult:
+    """What `drape` returns.  ``vertices`` follow the input mesh's vertex order; ``welded_*`` are the simulated
+    mesh; ``frames`` has one dict per simulated frame (time, mean/max speed, lowest point, p99 depth)."""
+
+    vertices: np.ndarray
+    welded_rest: np.ndarray
+    welded_vertices: np.ndarray
+    welded_faces: np.ndarray
+    frames: list = field(default_factory=list)
+    metrics: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+
+def weld(vertices: np.ndarray, faces: np.ndarray, decimals: int = 6):
+    """Merge vertices at the same position (UV seams): (welded vertices, welded faces, inverse map)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    key = np.round(v, decimals)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    wf = inverse[np.asarray(faces, dtype=np.int64)]
+    keep = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
+    return v[first], wf[keep], inverse
+
+
+def _pieces(n: int, faces: np.ndarray) -> int:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.asarray(faces, dtype=np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    used = np.zeros(n, dtype=bool)
+    used[f.reshape(-1)] = True
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return len(np.unique(labels[used]))
+
+
+def check_garment(vertices, faces, config: DrapeConfig) -> None:
+    """Raise `DrapeError` for a welded mesh the solver cannot take."""
+    n, f = len(vertices), np.asarray(faces)
+    if len(f) == 0:
+        raise DrapeError("the garment has no faces")
+    if not np.isfinite(vertices).all():
+        raise DrapeError("the garment has non-finite vertex coordinates")
+    if n > config.max_particles:
+        raise DrapeError(f"the garment has {n} vertices after welding, more than the {config.max_particles} "
+                         f"particles a drape allows on a CPU; decimate it first")
+    pieces = _pieces(n, f)
+    if pieces > 1:
+        raise DrapeError(f"the garment is {pieces} separate pieces after welding by position; drape one piece "
+                         f"(keep the largest component, or fix the seams)")
+    bad = metrics.non_manifold_edges(f)
+    if bad:
+        raise DrapeError(f"the garment has {bad} non-manifold edges (shared by more than two triangles); "
+                         f"cloth must be a manifold surface")
+
+
+def import_newton():
+    """(newton, warp) or a `DrapeError` naming the install command."""
+    try:
+        import warp as wp
+
+        wp.config.quiet = True
+        import newton
+    except ImportError as exc:
+        raise DrapeError(f"draping needs the Newton cloth simulator, an optional extra: {INSTALL_HINT} "
+                         f"({exc})") from None
+    return newton, wp
+
+
+def engine_version() -> dict:
+    newton, wp = import_newton()
+    return {"engine": ENGINE, "newton": newton.__version__, "warp": wp.config.version, "solver": "SolverVBD"}
+
+
+def _sdf_gradient(points: np.ndarray, sdf, h: float = 1e-4) -> np.ndarray:
+    g = np.stack([sdf(points + h * e) - sdf(points - h * e) for e in np.eye(3)], axis=1) / (2 * h)
+    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+
+
+def push_out(vertices: np.ndarray, sdf, clearance: float, rounds: int = 3) -> tuple[np.ndarray, int]:
+    """Move vertices closer than ``clearance`` to the body out along the SDF gradient; (vertices, how many)."""
+    v = np.array(vertices, dtype=np.float64)
+    moved = np.zeros(len(v), dtype=bool)
+    for _ in range(rounds):
+        d = sdf(v)
+        near = d < clearance
+        if not near.any():
+            break
+        moved |= near
+        v[near] += (clearance - d[near])[:, None] * _sdf_gradient(v[near], sdf)
+    return v, int(moved.sum())
+
+
+def body_for(vertices, faces, config: DrapeConfig):
+    """The body frame the garment was made around (arm angle from its sleeves unless configured)."""
+    import trimesh
+
+    angle = config.arm_angle_deg
+    if angle is None:
+        angle = estimate_arm_angle(trimesh.Trimesh(vertices, faces, process=False))
+    return frame(0.0 if angle is None else float(angle))
+
+
+def _build(newton, wp, rest, faces, fr, config: DrapeConfig):
+    builder = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=(0.0, -9.81, 0.0))
+    builder.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
+                           vertices=[wp.vec3(*p) for p in rest], indices=faces.reshape(-1).tolist(),
+                           density=config.density, tri_ke=config.tri_ke, tri_ka=config.tri_ka, tri_kd=config.tri_kd,
+                           edge_ke=config.edge_ke, edge_kd=config.edge_kd, particle_radius=config.particle_radius)
+    body = body_mesh(fr, voxel=config.body_voxel)
+    cfg = newton.ModelBuilder.ShapeConfig(has_particle_collision=True, margin=config.margin, ke=config.contact_ke,
+                                          kd=config.contact_kd, mu=config.contact_mu)
+    builder.add_shape_mesh(body=-1, mesh=newton.Mesh(np.asarray(body.vertices, np.float32),
+                                                     np.asarray(body.faces, np.int32).reshape(-1)), cfg=cfg)
+    builder.color()
+    model = builder.finalize(device="cpu")
+    model.soft_contact_ke = config.contact_ke
+    model.soft_contact_kd = config.contact_kd
+    model.soft_contact_mu = config.contact_mu
+    return model
+
+
+def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult:
+    """Drape ``mesh`` (trimesh.Trimesh in the canonical frame, metres) on the body proxy; see the module doc.
+
+    ``progress(frame_index, n_frames)`` is called after each frame when given.
+    """
+    config = DrapeConfig.default() if config is None else config
+    rest, faces, inverse = weld(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    check_garment(rest, faces, config)
+    newton, wp = import_newton()
+    fr = body_for(rest, faces, config)
+    sdf = lambda p: body_sdf(p, fr)  # noqa: E731
+    start, pushed = push_out(rest, sdf, config.margin + config.particle_radius)
+
+    t0 = time.perf_counter()
+    with wp.ScopedDevice("cpu"):
+        model = _build(newton, wp, start, faces, fr, config)
+        solver = newton.solvers.SolverVBD(model, iterations=config.iterations)
+        pipe = newton.CollisionPipeline(model, soft_contact_gap=config.contact_gap, include_static_kinematic_pairs=True)
+        contacts = pipe.contacts()
+        s0, s1 = model.state(), model.state()
+        control = model.control()
+        setup_s = time.perf_counter() - t0
+        dt = 1.0 / config.fps / config.substeps
+        n_frames = max(1, int(round(config.seconds * config.fps)))
+        frames, frame_s, calm = [], [], 0
+        for k in range(n_frames):
+            tf = time.perf_counter()
+            pipe.collide(s0, contacts)
+            for _ in range(config.substeps):
+                s0.clear_forces()
+                solver.step(s0, s1, control, contacts, dt)
+                s0, s1 = s1, s0
+            q, qd = s0.particle_q.numpy().astype(np.float64), s0.particle_qd.numpy().astype(np.float64)
+            frame_s.append(time.perf_counter() - tf)
+            speed = metrics.mean_speed(qd)
+            finite = np.isfinite(q).all(axis=1)
+            depth = metrics.penetration(sdf(q[finite]))["p99_depth"] if finite.any() else float("nan")
+            frames.append({"t": round((k + 1) / config.fps, 6), "mean_speed": speed,
+                           "max_speed": float(np.nanmax(np.linalg.norm(qd, axis=1))) if finite.any() else float("nan"),
+                           "min_y": float(np.nanmin(q[:, 1])) if finite.any() else float("nan"),
+                           "p99_depth": depth, "wall_s": round(frame_s[-1], 4)})
+            if progress is not None:
+                progress(k + 1, n_frames)
+            if not finite.all():
+                break
+            calm = calm + 1 if speed < metrics.SETTLED_SPEED else 0
+            if config.stop_when_settled and calm >= max(1, int(0.25 * config.fps)):
+                break
+    final = q
+    warm = float(np.median(frame_s[1:])) if len(frame_s) > 1 else 0.0
+    info = {**engine_version(), "frames": len(frames), "simulated_s": round(len(frames) / config.fps, 6),
+            "particles": int(len(rest)), "triangles": int(len(faces)), "input_vertices": int(len(inverse)),
+            "pushed_out_at_start": pushed, "arm_angle_deg": float(fr.arm_angle_deg),
+            "setup_s": round(setup_s, 3), "first_frame_s": round(frame_s[0], 3),
+            "compile_s": round(max(frame_s[0] - warm, 0.0) + 0.0, 3), "frame_s_median": round(warm, 4),
+            "simulate_s": round(sum(frame_s), 3), "wall_s": round(time.perf_counter() - t0, 3),
+            "config": dataclasses.asdict(config)}
+    info["run_s_without_compile"] = round(info["wall_s"] - info["compile_s"], 3)
+    m = metrics.drape_metrics(final, rest, faces, sdf(np.nan_to_num(final, nan=1e3)), start_vertices=start,
+                              final_speed=frames[-1]["mean_speed"])
+    m["settled_at_s"] = metrics.settled_time([f["t"] for f in frames], [f["mean_speed"] for f in frames])
+    m["mean_drop"] = float(np.nanmean(start[:, 1] - final[:, 1]))
+    return DrapeResult(vertices=final[inverse], welded_rest=rest, welded_vertices=final, welded_faces=faces,
+                       frames=frames, metrics=m, info=info)
