@@ -4,7 +4,7 @@ The garment (canonical frame, metres, Y up) is welded by position (a mesh split 
 apart), checked (one piece, manifold edges, not too many particles), nudged out of the body where it starts
 inside, and simulated with `newton.solvers.SolverVBD` (vertex block descent; Chen et al., SIGGRAPH 2024) under
 gravity.  The body proxy collides as a static triangle mesh (`garments.body.body_mesh`) whose contact surface is
-grown by ``margin``; particles meet it through Newton's collision pipeline, refreshed every frame.
+grown by ``margin``; particles meet it through Newton's collision pipeline, refreshed every substep.
 
 `drape` returns a `DrapeResult`: the draped vertices in the input's own vertex order (same faces and UVs), one
 row of statistics per frame and the `metrics.drape_metrics` of the end state.  `write_outputs` writes
@@ -36,7 +36,7 @@ class DrapeConfig:
     """Simulation settings.  `tiny` is for tests; `default` is what ``wordrobe drape`` runs."""
 
     seconds: float = 2.0             # simulated time
-    fps: int = 60                    # frames per simulated second (contacts are refreshed once a frame)
+    fps: int = 60                    # frames per simulated second
     substeps: int = 5                # solver steps per frame
     iterations: int = 5              # VBD iterations per step
     density: float = 0.2             # cloth areal density, kg/m^2 (a cotton tee)
@@ -47,7 +47,7 @@ class DrapeConfig:
     edge_kd: float = 1.0e-2          # bending damping
     particle_radius: float = 0.003   # m
     margin: float = 0.002            # growth of the body's contact surface, m
-    contact_gap: float = 0.01        # contact detection distance beyond the surface, m
+    contact_gap: float = 0.02        # contact detection distance beyond the surface, m
     contact_ke: float = 1.0e4        # body contact stiffness
     contact_kd: float = 1.0e-2       # body contact damping
     contact_mu: float = 0.6          # body friction
@@ -230,8 +230,8 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
         frames, frame_s, calm = [], [], 0
         for k in range(n_frames):
             tf = time.perf_counter()
-            pipe.collide(s0, contacts)
             for _ in range(config.substeps):
+                pipe.collide(s0, contacts)  # cheap next to a solver step; once a frame lets fast cloth through
                 s0.clear_forces()
                 solver.step(s0, s1, control, contacts, dt)
                 s0, s1 = s1, s0
@@ -267,3 +267,73 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     m["mean_drop"] = float(np.nanmean(start[:, 1] - final[:, 1]))
     return DrapeResult(vertices=final[inverse], welded_rest=rest, welded_vertices=final, welded_faces=faces,
                        frames=frames, metrics=m, info=info)
+
+
+def draped_mesh(mesh, result: DrapeResult):
+    """A copy of ``mesh`` (faces, UVs, material kept) at the draped positions."""
+    out = mesh.copy()
+    out.vertices = np.asarray(result.vertices, dtype=np.float64)
+    return out
+
+
+def preview(mesh, result: DrapeResult, size: int = 256) -> np.ndarray:
+    """Before (front, side) | draped (front, side), labelled; each view shows both states in the same window."""
+    from PIL import Image, ImageDraw
+
+    from ..viz.render import render_views, view_basis
+
+    after = draped_mesh(mesh, result)
+    both = np.concatenate([np.asarray(mesh.vertices), np.asarray(after.vertices)])
+    both = both[np.isfinite(both).all(axis=1)]
+    ims = {}
+    for view in ("front", "side"):
+        right, up, _ = view_basis(view)
+        u, v = both @ right, both @ up
+        half = 0.53 * max(np.ptp(u), np.ptp(v))
+        cu, cv = (u.min() + u.max()) / 2, (v.min() + v.max()) / 2
+        extent = (cu - half, cu + half, cv - half, cv + half)
+        ims[("before", view)] = render_views(mesh, views=(view,), size=size, extent=extent)[0]
+        ims[("draped", view)] = render_views(after, views=(view,), size=size, extent=extent)[0]
+    keys = [("before", "front"), ("before", "side"), ("draped", "front"), ("draped", "side")]
+    canvas = Image.fromarray(np.concatenate([ims[k] for k in keys], axis=1))
+    draw = ImageDraw.Draw(canvas)
+    for k, (state, view) in enumerate(keys):
+        draw.text((k * size + 4, 4), f"{state}: {view}", fill=(0, 0, 0))
+    return np.asarray(canvas)
+
+
+def report(result: DrapeResult, source: str | None = None) -> dict:
+    """The report.json of a drape: engine and version, frames, timings (compile apart), metrics, goals."""
+    info = dict(result.info)
+    return {"source": source, "engine": {k: info.pop(k) for k in ("engine", "newton", "warp", "solver")},
+            "run": info, "metrics": result.metrics,
+            "goals": metrics.goals(result.metrics, info.get("run_s_without_compile")),
+            "goal_values": metrics.GOALS, "frames": result.frames}
+
+
+def write_outputs(mesh, result: DrapeResult, out, source: str | None = None) -> dict:
+    """Write draped.obj (+ draped.mtl and texture.png when the input is textured), draped.glb, preview.png and
+    report.json into ``out``, each atomically; {name: path}."""
+    from pathlib import Path
+
+    from ..fileio import atomic_write_bytes, obj_bytes, png_bytes, write_json
+    from ..texture.export import mtl_text, obj_text
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    after = draped_mesh(mesh, result)
+    files = {}
+    uv = getattr(after.visual, "uv", None)
+    if uv is not None and len(uv) == len(after.vertices):
+        files["draped.obj"] = obj_text(after.vertices, after.faces, uv, mtl_name="draped.mtl").encode()
+        image = getattr(getattr(after.visual, "material", None), "image", None)
+        if image is not None:
+            files["draped.mtl"] = mtl_text().encode()
+            files["texture.png"] = png_bytes(np.asarray(image.convert("RGB")))
+    else:
+        files["draped.obj"] = obj_bytes(after.vertices, after.faces, header="wordrobe_lite draped garment")
+    files["draped.glb"] = after.export(file_type="glb")
+    files["preview.png"] = png_bytes(preview(mesh, result))
+    paths = {name: atomic_write_bytes(out / name, data) for name, data in files.items()}
+    paths["report.json"] = write_json(out / "report.json", report(result, source))
+    return paths

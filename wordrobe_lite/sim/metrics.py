@@ -101,3 +101,21 @@ def drape_metrics(vertices, rest_vertices, faces, sdf, start_vertices=None, fina
             "stretch": edge_stretch(vertices, rest_vertices, edges_of(faces)),
             "final_mean_speed": float(final_speed), "settled": bool(final_speed < SETTLED_SPEED),
             "lost_vertices": lost_vertices(vertices, start)}
+
+
+#: What a good drape reaches (metres, ratios, seconds): see `goals`.
+GOALS = {"p99_depth": 0.005, "rest_median": 0.01, "stretch_p99": 0.10, "settled_by_s": 2.0, "wall_s": 60.0}
+
+
+def goals(m: dict, wall_s: float | None = None) -> dict:
+    """Which `GOALS` a drape's metrics (`drape_metrics` plus ``settled_at_s``) meet: {name: bool}; ``wall_s`` is the
+    run time without the kernel compile, left out when None."""
+    settled = m.get("settled_at_s")
+    out = {"nothing_lost": m["lost_vertices"] == 0,
+           "p99_depth": m["penetration"]["p99_depth"] < GOALS["p99_depth"],
+           "rest_median": bool(m["rest_distance"]["median"] < GOALS["rest_median"]),
+           "stretch_p99": m["stretch"]["p99"] < GOALS["stretch_p99"],
+           "settled_by_s": settled is not None and settled <= GOALS["settled_by_s"]}
+    if wall_s is not None:
+        out["wall_s"] = wall_s < GOALS["wall_s"]
+    return out
