@@ -40,15 +40,15 @@ class DrapeConfig:
     substeps: int = 5                # solver steps per frame
     iterations: int = 5              # VBD iterations per step
     density: float = 0.2             # cloth areal density, kg/m^2 (a cotton tee)
-    tri_ke: float = 1.0e4            # membrane (stretch) stiffness
-    tri_ka: float = 1.0e4            # area stiffness
+    tri_ke: float = 1.0e5            # membrane (stretch) stiffness; 1e6 with contact_ke 1e5 let a tee through
+    tri_ka: float = 1.0e5            # area stiffness
     tri_kd: float = 1.0e-4           # membrane damping
     edge_ke: float = 5.0             # bending stiffness
     edge_kd: float = 1.0e-2          # bending damping
     particle_radius: float = 0.003   # m
     margin: float = 0.002            # growth of the body's contact surface, m
     contact_gap: float = 0.02        # contact detection distance beyond the surface, m
-    contact_ke: float = 1.0e4        # body contact stiffness
+    contact_ke: float = 1.0e5        # body contact stiffness (1e4 let shoulders sink in)
     contact_kd: float = 1.0e-2       # body contact damping
     contact_mu: float = 0.6          # body friction
     body_voxel: float = 0.008        # marching-cubes cell of the body collider, m
@@ -302,13 +302,28 @@ def preview(mesh, result: DrapeResult, size: int = 256) -> np.ndarray:
     return np.asarray(canvas)
 
 
+def json_safe(obj):
+    """``obj`` with non-finite floats as None (JSON has no NaN) and numpy scalars as Python numbers."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def report(result: DrapeResult, source: str | None = None) -> dict:
     """The report.json of a drape: engine and version, frames, timings (compile apart), metrics, goals."""
     info = dict(result.info)
-    return {"source": source, "engine": {k: info.pop(k) for k in ("engine", "newton", "warp", "solver")},
-            "run": info, "metrics": result.metrics,
-            "goals": metrics.goals(result.metrics, info.get("run_s_without_compile")),
-            "goal_values": metrics.GOALS, "frames": result.frames}
+    return json_safe({"source": source, "engine": {k: info.pop(k) for k in ("engine", "newton", "warp", "solver")},
+                      "run": info, "metrics": result.metrics,
+                      "goals": metrics.goals(result.metrics, info.get("run_s_without_compile")),
+                      "goal_values": metrics.GOALS, "frames": result.frames})
 
 
 def write_outputs(mesh, result: DrapeResult, out, source: str | None = None) -> dict:

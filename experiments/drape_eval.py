@@ -1,0 +1,155 @@
+"""Drape generated garments on the body proxy and tabulate the figures against the goals (`wordrobe_lite.sim`).
+
+    nice python experiments/drape_eval.py --garments /tmp/g/batch --out /tmp/g/draped --results results/drape
+
+``--garments`` is a `wordrobe generate --prompts` folder (one subfolder per garment with garment.obj); it is
+generated from `PROMPTS` first when it does not exist.  Every garment is draped with the default preset in one
+process (the warp kernels compile once); each one's draped.obj/.glb, preview.png and report.json go to
+``--out/<name>``, and the table to ``<results>.md`` and ``<results>.json``.  A garment the checks refuse
+(several pieces, non-manifold edges) is listed with the reason.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wordrobe_lite.cli import main as wordrobe
+from wordrobe_lite.fileio import atomic_write_bytes, write_json
+from wordrobe_lite.sim import metrics
+from wordrobe_lite.sim.drape import DrapeConfig, DrapeError, drape, engine_version, report, write_outputs
+from wordrobe_lite.texture.export import load_mesh
+
+PROMPTS = """a plain white short-sleeve t-shirt
+a red long-sleeve t-shirt
+a loose black tee
+a navy crew-neck t-shirt with short sleeves
+a fitted grey sleeveless top
+a green v-neck t-shirt
+a long summer dress
+a short red dress
+a blue sleeveless dress
+a black maxi dress
+a floral knee-length dress
+a short pleated skirt
+a long flowing skirt
+a denim mini skirt
+a knee-length pencil skirt
+a pair of blue jeans
+a pair of wide trousers
+black shorts
+grey sweatpants
+beige chino trousers""".splitlines()
+
+
+def mm(v):
+    return None if v is None else 1000 * v
+
+
+def row(name: str, rep: dict) -> dict:
+    m, run = rep["metrics"], rep["run"]
+    return {"garment": name, "particles": run["particles"], "frames": run["frames"],
+            "simulated_s": run["simulated_s"], "wall_s": run["run_s_without_compile"],
+            "compile_s": run["compile_s"], "lost": m["lost_vertices"],
+            "p99_depth_mm": mm(m["penetration"]["p99_depth"]), "inside_share": m["penetration"]["inside_share"],
+            "rest_median_mm": mm(m["rest_distance"]["median"]), "rest_p90_mm": mm(m["rest_distance"]["p90"]),
+            "touch_share": m["rest_distance"]["touch_share"], "stretch_p99": m["stretch"]["p99"],
+            "settled_at_s": m["settled_at_s"], "final_speed": m["final_mean_speed"],
+            "mean_drop_mm": mm(m["mean_drop"]), "goals": rep["goals"]}
+
+
+def fmt(v, spec):
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def table(rows: list[dict], refused: list[dict]) -> str:
+    head = ("| garment | particles | sim s | wall s | lost | p99 depth mm | inside % | rest median mm | rest p90 mm "
+            "| p99 stretch % | settled at s | goals met |")
+    lines = [head, "|" + "---|" * 12]
+    for r in rows:
+        met = sum(r["goals"].values())
+        lines.append(f"| {r['garment']} | {r['particles']} | {fmt(r['simulated_s'], '.2f')} | {fmt(r['wall_s'], '.1f')} "
+                     f"| {r['lost']} | {fmt(r['p99_depth_mm'], '.1f')} | {fmt(mm(r['inside_share']) and mm(r['inside_share']) / 10, '.1f')} "
+                     f"| {fmt(r['rest_median_mm'], '.1f')} | {fmt(r['rest_p90_mm'], '.1f')} "
+                     f"| {fmt(mm(r['stretch_p99']) and mm(r['stretch_p99']) / 10, '.1f')} | {fmt(r['settled_at_s'], '.2f')} "
+                     f"| {met}/{len(r['goals'])} |")
+    for r in refused:
+        lines.append(f"| {r['garment']} | refused: {r['reason']} |" + " |" * 10)
+    return "\n".join(lines)
+
+
+def summary(rows: list[dict]) -> dict:
+    if not rows:
+        return {}
+    names = rows[0]["goals"].keys()
+    return {g: sum(bool(r["goals"][g]) for r in rows) for g in names}
+
+
+def write_results(args, argv, config, rows, refused, t_all) -> None:
+    """Write <results>.json and .md with the garments done so far."""
+    command = "nice python experiments/drape_eval.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    doc = {"command": command, "engine": engine_version(), "config": dataclasses.asdict(config), "goals": metrics.GOALS,
+           "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, shared", "rows": rows,
+           "refused": refused, "goals_met": summary(rows), "total_s": round(time.perf_counter() - t_all, 1)}
+    write_json(f"{args.results}.json", doc)
+    md = [f"# Draping generated garments on the body proxy\n",
+          f"`{command}` (Newton {doc['engine']['newton']}, warp {doc['engine']['warp']}, {doc['engine']['solver']}; "
+          f"{len(rows)} garments draped, {len(refused)} refused). Wall s excludes the one-off kernel compile. "
+          f"Goals: nothing lost, p99 depth < 5 mm, rest median < 10 mm where the cloth touches (within "
+          f"{1000 * metrics.TOUCH_BAND:.0f} mm), p99 stretch < 10 %, settled (mean speed < "
+          f"{metrics.SETTLED_SPEED} m/s to the end) by 2 s, < 60 s wall.\n", table(rows, refused),
+          "\nGoals met (garments): " + ", ".join(f"{g} {n}/{len(rows)}" for g, n in doc["goals_met"].items()) + "\n"]
+    atomic_write_bytes(f"{args.results}.md", "\n".join(md).encode())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--garments", default="/tmp/g/batch")
+    ap.add_argument("--out", default="/tmp/g/draped")
+    ap.add_argument("--results", default="results/drape")
+    ap.add_argument("--limit", type=int, default=None, help="drape only the first N garments")
+    ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument("--order", default=None, help="comma-separated folder-name prefixes to drape first (e.g. 001,016)")
+    args = ap.parse_args(argv)
+    garments = Path(args.garments)
+    if not garments.exists():
+        prompts = garments.parent / f"{garments.name}-prompts.txt"
+        prompts.parent.mkdir(parents=True, exist_ok=True)
+        prompts.write_text("\n".join(PROMPTS) + "\n")
+        if wordrobe(["generate", "--prompts", str(prompts), "--out", str(garments), "--threads", "1", "--quiet"]):
+            return 1
+    folders = sorted(p.parent for p in garments.glob("*/garment.obj"))
+    if args.order:
+        first = [f for key in args.order.split(",") for f in folders if f.name.startswith(key)]
+        folders = first + [f for f in folders if f not in first]
+    folders = folders[: args.limit]
+    config = DrapeConfig.default()
+    if args.seconds is not None:
+        config = config.replace(seconds=args.seconds)
+    rows, refused, t_all = [], [], time.perf_counter()
+    for k, folder in enumerate(folders):
+        mesh = load_mesh(folder / "garment.obj")
+        try:
+            result = drape(mesh, config)
+        except DrapeError as exc:
+            refused.append({"garment": folder.name, "reason": str(exc)})
+            print(f"[{k + 1}/{len(folders)}] {folder.name}: refused: {exc}", flush=True)
+            continue
+        write_outputs(mesh, result, Path(args.out) / folder.name, source=str(folder / "garment.obj"))
+        rows.append(row(folder.name, report(result)))
+        r = rows[-1]
+        write_results(args, argv, config, rows, refused, t_all)
+        print(f"[{k + 1}/{len(folders)}] {folder.name}: {r['wall_s']:.1f} s, lost {r['lost']}, depth "
+              f"{fmt(r['p99_depth_mm'], '.1f')} mm, rest {fmt(r['rest_median_mm'], '.1f')} mm, stretch "
+              f"{fmt(r['stretch_p99'], '.3f')}, settled {r['settled_at_s']}", flush=True)
+    write_results(args, argv, config, rows, refused, t_all)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
