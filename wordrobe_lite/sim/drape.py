@@ -55,6 +55,8 @@ class DrapeConfig:
     max_particles: int = 12000       # larger garments are refused (decimate them first)
     stop_when_settled: bool = True   # stop once the mean speed stays under metrics.SETTLED_SPEED for 0.25 s
     arm_angle_deg: float | None = None  # body pose; None: read from the sleeves (T-pose without sleeves)
+    pin_waist: bool | None = None    # hold the waistband rim still (a belt); None: for bottoms (top below the chest)
+    pin_band: float = 0.02           # rim vertices within this of the garment's top are pinned, m
 
     @classmethod
     def tiny(cls) -> "DrapeConfig":
@@ -184,7 +186,21 @@ def body_for(vertices, faces, config: DrapeConfig):
     return frame(0.0 if angle is None else float(angle))
 
 
-def _build(newton, wp, rest, faces, fr, config: DrapeConfig):
+def waist_rim(vertices, faces, fr, config: DrapeConfig) -> np.ndarray:
+    """Indices of the waistband rim to pin: boundary vertices within ``pin_band`` of the top of a bottom garment
+    (its top lies below the chest; a trousers' or skirt's waist is looser than the hips and would slide off,
+    where a belt or elastic holds it); empty for tops and dresses, which hang from the shoulders."""
+    v, f = np.asarray(vertices), np.asarray(faces, dtype=np.int64)
+    pin = config.pin_waist if config.pin_waist is not None else bool(v[:, 1].max() < fr.chest_y)
+    if not pin:
+        return np.zeros(0, dtype=np.int64)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(e, axis=0, return_counts=True)
+    rim = np.unique(uniq[counts == 1].reshape(-1))
+    return rim[v[rim, 1] > v[:, 1].max() - config.pin_band]
+
+
+def _build(newton, wp, rest, faces, fr, config: DrapeConfig, pinned=()):
     builder = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=(0.0, -9.81, 0.0))
     builder.add_cloth_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
                            vertices=[wp.vec3(*p) for p in rest], indices=faces.reshape(-1).tolist(),
@@ -197,6 +213,10 @@ def _build(newton, wp, rest, faces, fr, config: DrapeConfig):
                                                      np.asarray(body.faces, np.int32).reshape(-1)), cfg=cfg)
     builder.color()
     model = builder.finalize(device="cpu")
+    if len(pinned):
+        flags = model.particle_flags.numpy()
+        flags[np.asarray(pinned)] &= ~int(newton.ParticleFlags.ACTIVE)
+        model.particle_flags = wp.array(flags, dtype=model.particle_flags.dtype)
     model.soft_contact_ke = config.contact_ke
     model.soft_contact_kd = config.contact_kd
     model.soft_contact_mu = config.contact_mu
@@ -215,10 +235,11 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     fr = body_for(rest, faces, config)
     sdf = lambda p: body_sdf(p, fr)  # noqa: E731
     start, pushed = push_out(rest, sdf, config.margin + config.particle_radius)
+    pinned = waist_rim(start, faces, fr, config)
 
     t0 = time.perf_counter()
     with wp.ScopedDevice("cpu"):
-        model = _build(newton, wp, start, faces, fr, config)
+        model = _build(newton, wp, start, faces, fr, config, pinned)
         solver = newton.solvers.SolverVBD(model, iterations=config.iterations)
         pipe = newton.CollisionPipeline(model, soft_contact_gap=config.contact_gap, include_static_kinematic_pairs=True)
         contacts = pipe.contacts()
@@ -255,7 +276,7 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     warm = float(np.median(frame_s[1:])) if len(frame_s) > 1 else 0.0
     info = {**engine_version(), "frames": len(frames), "simulated_s": round(len(frames) / config.fps, 6),
             "particles": int(len(rest)), "triangles": int(len(faces)), "input_vertices": int(len(inverse)),
-            "pushed_out_at_start": pushed, "arm_angle_deg": float(fr.arm_angle_deg),
+            "pushed_out_at_start": pushed, "pinned_waist_vertices": int(len(pinned)), "arm_angle_deg": float(fr.arm_angle_deg),
             "setup_s": round(setup_s, 3), "first_frame_s": round(frame_s[0], 3),
             "compile_s": round(max(frame_s[0] - warm, 0.0) + 0.0, 3), "frame_s_median": round(warm, 4),
             "simulate_s": round(sum(frame_s), 3), "wall_s": round(time.perf_counter() - t0, 3),
@@ -265,6 +286,7 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
                               final_speed=frames[-1]["mean_speed"])
     m["settled_at_s"] = metrics.settled_time([f["t"] for f in frames], [f["mean_speed"] for f in frames])
     m["mean_drop"] = float(np.nanmean(start[:, 1] - final[:, 1]))
+    final = np.where(np.isfinite(final).all(axis=1, keepdims=True), final, start)  # lost to NaN: left at the start
     return DrapeResult(vertices=final[inverse], welded_rest=rest, welded_vertices=final, welded_faces=faces,
                        frames=frames, metrics=m, info=info)
 
