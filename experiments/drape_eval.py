@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from wordrobe_lite.cli import main as wordrobe
-from wordrobe_lite.fileio import atomic_write_bytes, write_json
+from wordrobe_lite.fileio import atomic_write_bytes, read_json, write_json
 from wordrobe_lite.sim import metrics
 from wordrobe_lite.sim.drape import DrapeConfig, DrapeError, drape, engine_version, report, write_outputs
 from wordrobe_lite.texture.export import load_mesh
@@ -90,6 +90,25 @@ def summary(rows: list[dict]) -> dict:
     return {g: sum(bool(r["goals"][g]) for r in rows) for g in names}
 
 
+NOTES = """
+## Notes
+
+* Engine: Newton's `SolverVBD` on the CPU (warp kernels compile once, about 2-4 min cold, then load from
+  `~/.cache/warp` in about 1 s; `compile_s` in each report.json is the first frame's excess over the median frame).
+* Collider: the body proxy as a static triangle mesh (marching cubes of `body_sdf` at 8 mm: within 0.5 mm of the
+  SDF at face centres, p99), grown by `margin` = 2 mm, particle radius 3 mm, contacts refreshed every substep.
+  Primitive capsules/ellipsoids would not be faster: the collision pipeline takes 2-15 ms per call against
+  about 250 ms per solver step (3.2k particles), and Newton's capsules have one radius, so the tapered limbs and the
+  elliptic torso sweep of the proxy would be approximated by cm rather than the mesh's sub-mm.
+* Trousers and skirts: their waist is looser than the hips (the generator adds ease everywhere), so without help
+  they slide to the floor (a pair of jeans lost every vertex); their waistband rim is pinned (a belt).
+* Contact stiffness 1e4 let the shoulders sink in (a tee fell through with 2 substeps); 1e5 holds. Stiffer cloth
+  (1e6) with contact 1e5 fell through; 3e5 lowered the tee's p99 stretch only from 15 % to 14 %.
+* Wall times were measured on 2 cores shared with other jobs (load average about 8-9), so they read 3-4x slower
+  than on an idle machine.
+"""
+
+
 def write_results(args, argv, config, rows, refused, t_all) -> None:
     """Write <results>.json and .md with the garments done so far."""
     command = "nice python experiments/drape_eval.py " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -103,7 +122,8 @@ def write_results(args, argv, config, rows, refused, t_all) -> None:
           f"Goals: nothing lost, p99 depth < 5 mm, rest median < 10 mm where the cloth touches (within "
           f"{1000 * metrics.TOUCH_BAND:.0f} mm), p99 stretch < 10 %, settled (mean speed < "
           f"{metrics.SETTLED_SPEED} m/s to the end) by 2 s, < 60 s wall.\n", table(rows, refused),
-          "\nGoals met (garments): " + ", ".join(f"{g} {n}/{len(rows)}" for g, n in doc["goals_met"].items()) + "\n"]
+          "\nGoals met (garments): " + ", ".join(f"{g} {n}/{len(rows)}" for g, n in doc["goals_met"].items()) + "\n",
+          NOTES]
     atomic_write_bytes(f"{args.results}.md", "\n".join(md).encode())
 
 
@@ -115,7 +135,13 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="drape only the first N garments")
     ap.add_argument("--seconds", type=float, default=None)
     ap.add_argument("--order", default=None, help="comma-separated folder-name prefixes to drape first (e.g. 001,016)")
+    ap.add_argument("--table-only", action="store_true", help="rewrite <results>.md from <results>.json")
     args = ap.parse_args(argv)
+    if args.table_only:
+        doc = read_json(f"{args.results}.json")
+        argv = doc["command"].split()[3:]
+        write_results(args, argv, DrapeConfig(**doc["config"]), doc["rows"], doc["refused"], time.perf_counter() - doc["total_s"])
+        return 0
     garments = Path(args.garments)
     if not garments.exists():
         prompts = garments.parent / f"{garments.name}-prompts.txt"

@@ -134,3 +134,17 @@ def test_tiny_drape_keeps_topology_and_writes_files(tmp_path):
     report = read_json(paths["report.json"])
     assert report["engine"]["engine"] == "newton" and report["run"]["compile_s"] >= 0
     assert set(report["goals"]) >= {"nothing_lost", "p99_depth", "stretch_p99"}
+
+
+def test_waist_rim_pins_bottoms_only():
+    from wordrobe_lite.sim.drape import waist_rim
+
+    fr = frame()
+    m = tube()  # a skirt: top at the waist, below the chest
+    v, f, _ = weld(m.vertices, m.faces)
+    rim = waist_rim(v, f, fr, DrapeConfig.default())
+    assert len(rim) == 20 and np.allclose(v[rim, 1], v[:, 1].max())
+    top = tube(y0=fr.waist_y, y1=fr.chest_y + 0.1)  # reaches above the chest: hangs from the shoulders
+    tv, tf, _ = weld(top.vertices, top.faces)
+    assert len(waist_rim(tv, tf, fr, DrapeConfig.default())) == 0
+    assert len(waist_rim(v, f, fr, DrapeConfig.default().replace(pin_waist=False))) == 0
