@@ -51,6 +51,10 @@ def mm(v):
     return None if v is None else 1000 * v
 
 
+def pct(v):
+    return None if v is None else 100 * v
+
+
 def row(name: str, rep: dict) -> dict:
     m, run = rep["metrics"], rep["run"]
     return {"garment": name, "particles": run["particles"], "frames": run["frames"],
@@ -73,11 +77,11 @@ def table(rows: list[dict], refused: list[dict]) -> str:
     lines = [head, "|" + "---|" * 12]
     for r in rows:
         met = sum(r["goals"].values())
-        lines.append(f"| {r['garment']} | {r['particles']} | {fmt(r['simulated_s'], '.2f')} | {fmt(r['wall_s'], '.1f')} "
-                     f"| {r['lost']} | {fmt(r['p99_depth_mm'], '.1f')} | {fmt(mm(r['inside_share']) and mm(r['inside_share']) / 10, '.1f')} "
-                     f"| {fmt(r['rest_median_mm'], '.1f')} | {fmt(r['rest_p90_mm'], '.1f')} "
-                     f"| {fmt(mm(r['stretch_p99']) and mm(r['stretch_p99']) / 10, '.1f')} | {fmt(r['settled_at_s'], '.2f')} "
-                     f"| {met}/{len(r['goals'])} |")
+        lines.append(f"| {r['garment']} | {r['particles']} | {fmt(r['simulated_s'], '.2f')} "
+                     f"| {fmt(r['wall_s'], '.1f')} | {r['lost']} | {fmt(r['p99_depth_mm'], '.1f')} "
+                     f"| {fmt(pct(r['inside_share']), '.1f')} | {fmt(r['rest_median_mm'], '.1f')} "
+                     f"| {fmt(r['rest_p90_mm'], '.1f')} | {fmt(pct(r['stretch_p99']), '.1f')} "
+                     f"| {fmt(r['settled_at_s'], '.2f')} | {met}/{len(r['goals'])} |")
     for r in refused:
         lines.append(f"| {r['garment']} | refused: {r['reason']} |" + " |" * 10)
     return "\n".join(lines)
@@ -140,7 +144,8 @@ def main(argv=None) -> int:
     if args.table_only:
         doc = read_json(f"{args.results}.json")
         argv = doc["command"].split()[3:]
-        write_results(args, argv, DrapeConfig(**doc["config"]), doc["rows"], doc["refused"], time.perf_counter() - doc["total_s"])
+        t_all = time.perf_counter() - doc["total_s"]
+        write_results(args, argv, DrapeConfig(**doc["config"]), doc["rows"], doc["refused"], t_all)
         return 0
     garments = Path(args.garments)
     if not garments.exists():

@@ -276,9 +276,10 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     warm = float(np.median(frame_s[1:])) if len(frame_s) > 1 else 0.0
     info = {**engine_version(), "frames": len(frames), "simulated_s": round(len(frames) / config.fps, 6),
             "particles": int(len(rest)), "triangles": int(len(faces)), "input_vertices": int(len(inverse)),
-            "pushed_out_at_start": pushed, "pinned_waist_vertices": int(len(pinned)), "arm_angle_deg": float(fr.arm_angle_deg),
+            "pushed_out_at_start": pushed, "pinned_waist_vertices": int(len(pinned)),
+            "arm_angle_deg": float(fr.arm_angle_deg),
             "setup_s": round(setup_s, 3), "first_frame_s": round(frame_s[0], 3),
-            "compile_s": round(max(frame_s[0] - warm, 0.0) + 0.0, 3), "frame_s_median": round(warm, 4),
+            "compile_s": round(max(frame_s[0] - warm, 0.0), 3), "frame_s_median": round(warm, 4),
             "simulate_s": round(sum(frame_s), 3), "wall_s": round(time.perf_counter() - t0, 3),
             "config": dataclasses.asdict(config)}
     info["run_s_without_compile"] = round(info["wall_s"] - info["compile_s"], 3)
