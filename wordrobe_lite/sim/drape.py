@@ -16,11 +16,20 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
+from pathlib import Path
 
+import numpy as np
+import trimesh
+from PIL import Image, ImageDraw
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ..fileio import atomic_write_bytes, obj_bytes, png_bytes, write_json
 from ..garments.body import body_mesh, body_sdf
 from ..garments.frame import frame
 from ..garments.pose import estimate_arm_angle
+from ..texture.export import mtl_text, obj_text
+from ..viz.render import render_views, view_basis
 from . import metrics
 
 ENGINE = "newton"
@@ -106,9 +115,6 @@ def weld(vertices: np.ndarray, faces: np.ndarray, decimals: int = 6):
 
 
 def _pieces(n: int, faces: np.ndarray) -> int:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     f = np.asarray(faces, dtype=np.int64)
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
@@ -178,8 +184,6 @@ def push_out(vertices: np.ndarray, sdf, clearance: float, rounds: int = 3) -> tu
 
 def body_for(vertices, faces, config: DrapeConfig):
     """The body frame the garment was made around (arm angle from its sleeves unless configured)."""
-    import trimesh
-
     angle = config.arm_angle_deg
     if angle is None:
         angle = estimate_arm_angle(trimesh.Trimesh(vertices, faces, process=False))
@@ -301,10 +305,6 @@ def draped_mesh(mesh, result: DrapeResult):
 
 def preview(mesh, result: DrapeResult, size: int = 256) -> np.ndarray:
     """Before (front, side) | draped (front, side), labelled; each view shows both states in the same window."""
-    from PIL import Image, ImageDraw
-
-    from ..viz.render import render_views, view_basis
-
     after = draped_mesh(mesh, result)
     both = np.concatenate([np.asarray(mesh.vertices), np.asarray(after.vertices)])
     both = both[np.isfinite(both).all(axis=1)]
@@ -352,11 +352,6 @@ def report(result: DrapeResult, source: str | None = None) -> dict:
 def write_outputs(mesh, result: DrapeResult, out, source: str | None = None) -> dict:
     """Write draped.obj (+ draped.mtl and texture.png when the input is textured), draped.glb, preview.png and
     report.json into ``out``, each atomically; {name: path}."""
-    from pathlib import Path
-
-    from ..fileio import atomic_write_bytes, obj_bytes, png_bytes, write_json
-    from ..texture.export import mtl_text, obj_text
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     after = draped_mesh(mesh, result)
