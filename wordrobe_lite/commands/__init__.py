@@ -3,7 +3,7 @@
 ``data`` (notebook 00), ``train`` and ``evaluate`` (groups that other trainers can join; notebook 01), ``latent``
 (``reconstruct``, ``sample``, ``interpolate``; notebook 01), ``texture`` (notebook 04), ``embedder`` and ``mapping``
 (``train embedder``, ``train mapping``, ``text2garment``, ``image2garment``; notebook 03), ``compose`` (two garments
-worn together, `wordrobe_lite.text.compose`), ``drape`` (cloth simulation on the body, `wordrobe_lite.sim`).
+worn together, `wordrobe_lite.text.compose`), ``drape`` (cloth on the body, `wordrobe_lite.sim`).
 """
 from __future__ import annotations
 
