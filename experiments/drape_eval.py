@@ -108,6 +108,10 @@ NOTES = """
   they slide to the floor (a pair of jeans lost every vertex); their waistband rim is pinned (a belt).
 * Contact stiffness 1e4 let the shoulders sink in (a tee fell through with 2 substeps); 1e5 holds. Stiffer cloth
   (1e6) with contact 1e5 fell through; 3e5 lowered the tee's p99 stretch only from 15 % to 14 %.
+* Open goals: p99 stretch is 13-18 % on tees, skirts and trousers, and it sits where the cloth hangs on the body
+  (a tee's most-stretched edges are on the shoulders, 4 mm from the body): VBD at 5 substeps x 5 iterations has
+  not converged there. Sleeveless dresses hang on narrow straps that slip over the shoulders (stretch 55-69 %, 11 to
+  1349 vertices lost). MeshUDF garments with non-manifold edges (3 of 17 here) are refused.
 * Wall times were measured on 2 cores shared with other jobs (load average about 8-9), so they read 3-4x slower
   than on an idle machine.
 """
