@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "wordrobe_lite"
 #: from the environment when imported.
 OPTIONAL = {
     "transformers", "huggingface_hub", "diffusers", "k3d", "plotly", "playwright", "onnx",
-    "onnxruntime", "onnxscript", "voila", "ipywidgets", "IPython", "pyrender", "OpenGL",
+    "onnxruntime", "onnxscript", "voila", "ipywidgets", "IPython", "pyrender", "OpenGL", "newton", "warp",
 }
 #: Modules whose function-level imports this file does not check.
 EXEMPT = {"wordrobe_lite"}
@@ -29,6 +29,7 @@ LAYERS = [
     ["garments", "data"],
     ["latent", "meshing"],
     ["texture", "viz", "text"],
+    ["sim"],
     ["generation", "results", "studio"],
     ["commands"],
     ["cli"],
