@@ -1,0 +1,253 @@
+"""Reconstruct the held-out real garments (`wordrobe_lite.garments.real`) and 7 fresh procedural garments of the
+unseen categories with the shipped model, and write ``results/real_heldout.md`` + ``.json`` and
+``docs/real_heldout.png``.
+
+    nice python experiments/eval_real_heldout.py [--work DIR] [--frames canonical auto] [--only NAME ...]
+
+Each garment is written as an OBJ into ``--work`` and reconstructed exactly as a user would, with
+``wordrobe reconstruct IN.obj --out OUT.obj --frame F --no-preview`` (default settings otherwise: shipped model,
+resolution 128, 100 fitting steps, units and category from the file name, arm pose auto), once per frame
+preset: ``canonical`` (right for these files: they are stored in the canonical frame, A-pose) and ``auto``
+(bounding-box landmarks).  The reconstruction comes back in the input's frame, so it is compared with the
+input directly, in canonical metres:
+
+* chamfer (L1): 20k surface samples on each mesh; ``acc`` = mean distance from the reconstruction's samples to
+  the input's, ``comp`` = input to reconstruction, ``chamfer`` = their mean (mm);
+* boundary loops and pieces (edge-connected parts with at least 1 % of the faces) of input and reconstruction,
+  both welded by position first;
+* kind and sleeve class of input and reconstruction by a coarse shape rule (`shape_class`): top, dress, jumpsuit,
+  skirt, shorts, trousers; sleeves none / short / long by how far the mesh reaches sideways.
+
+Reconstructions already in ``--work`` are reused (delete the folder to redo them).  Observations written by
+hand below the "## Observations" heading of an existing ``results/real_heldout.md`` are kept.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from wordrobe_lite.cli import main as wordrobe
+from wordrobe_lite.fileio import read_json, write_json, write_obj, atomic_write_bytes
+from wordrobe_lite.garments import UNSEEN, generate
+from wordrobe_lite.garments.real import heldout_real_garments
+from wordrobe_lite.geometry.mesh import clean, load_mesh, sample_surface
+from wordrobe_lite.geometry.topology import boundary_loops, major_parts
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = 20_000
+FRESH_SEED = 910_000  # seeds 910_001.. for the 7 unseen categories: never used by a training set
+NOTES_HEADING = "## Observations"
+
+
+# ----------------------------------------------------------------------------------------------- measures
+def chamfer_l1(rec, gt, n: int = SAMPLES, seed: int = 0) -> dict:
+    """Mean L1 surface distances (mm) between two meshes, ``n`` samples each way."""
+    pr = sample_surface(rec, n, seed)[0]
+    pg = sample_surface(gt, n, seed)[0]
+    acc = float(cKDTree(pg).query(pr)[0].mean())
+    comp = float(cKDTree(pr).query(pg)[0].mean())
+    return {"chamfer_mm": 500.0 * (acc + comp), "acc_mm": 1000.0 * acc, "comp_mm": 1000.0 * comp}
+
+
+def shape_class(mesh) -> tuple[str, str]:
+    """(kind, sleeve) of a garment in the canonical frame (A-pose or T-pose) by its silhouette.
+
+    Upper-body garments reach above y = 1.15 m; of them, those ending below 0.78 m are dresses (long coats too)
+    or, with separate legs at the hem, jumpsuits.  Bottoms with separate legs at the hem (no surface within
+    3 cm of the body axis in the lowest 2 cm) are trousers (hem below 0.45 m) or shorts, the others skirts.
+    Sleeves: the mesh reaches at most 0.23 m sideways (none), 0.44 m (short) or further (long).
+    """
+    v = np.asarray(mesh.vertices)
+    lo, hi = v[:, 1].min(), v[:, 1].max()
+    hem = v[v[:, 1] < lo + 0.02]
+    split = bool(np.abs(hem[:, 0]).min() > 0.03)
+    if hi > 1.15:
+        kind = "top" if lo > 0.78 else ("jumpsuit" if split else "dress")
+    else:
+        kind = ("trousers" if lo < 0.45 else "shorts") if split else "skirt"
+    reach = float(np.abs(v[:, 0]).max())
+    sleeve = "none" if reach < 0.23 else "short" if reach < 0.44 else "long"
+    return kind, sleeve
+
+
+def topology(mesh) -> dict:
+    m = clean(mesh, digits=6)
+    return {"loops": len(boundary_loops(m)), "pieces": int(major_parts(m, 0.01))}
+
+
+# ----------------------------------------------------------------------------------------------- run
+def reconstruct(src: Path, out: Path, frame: str) -> dict:
+    """``wordrobe reconstruct src --out out --frame frame --no-preview`` (reused if ``out`` exists)."""
+    log = out.with_suffix(".log")
+    if out.is_file() and log.is_file():
+        return read_json(log)
+    t0 = time.time()
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = wordrobe(["reconstruct", str(src), "--out", str(out), "--frame", frame, "--no-preview"])
+    info = {"rc": rc, "seconds": round(time.time() - t0, 1), "stdout": buf.getvalue().strip().splitlines()}
+    atomic_write_bytes(log, __import__("json").dumps(info).encode())
+    return info
+
+
+def evaluate(name: str, gt, meta: dict, work: Path, frames) -> dict:
+    src = work / f"{name}.obj"
+    if not src.is_file():
+        write_obj(src, gt, header=f"{name} (canonical metres)")
+    gt = load_mesh(src)
+    kind_in, sleeve_in = shape_class(gt)
+    row = {"name": name, "kind": meta.get("kind"), "sleeve": meta.get("sleeve"), "garment": meta.get("garment"),
+           "input": {**topology(gt), "faces": int(len(gt.faces)), "class": [kind_in, sleeve_in]}}
+    for frame in frames:
+        out = work / f"{name}__rec_{frame}.obj"
+        info = reconstruct(src, out, frame)
+        rec = load_mesh(out)
+        kind, sleeve = shape_class(rec)
+        arm = next((ln for ln in info["stdout"] if "deg below horizontal" in ln), "")
+        row[frame] = {**chamfer_l1(rec, gt), **topology(rec), "faces": int(len(rec.faces)),
+                      "class": [kind, sleeve], "same_kind": kind == kind_in, "same_sleeve": sleeve == sleeve_in,
+                      "arms_raised": bool(arm), "seconds": info["seconds"],
+                      "y_range_m": [round(float(rec.vertices[:, 1].min()), 3),
+                                    round(float(rec.vertices[:, 1].max()), 3)]}
+        print(f"{name:32s} {frame:9s} CD {row[frame]['chamfer_mm']:6.1f} mm  loops {row[frame]['loops']:2d} "
+              f"(in {row['input']['loops']:2d})  {kind}/{sleeve} (in {kind_in}/{sleeve_in})  {info['seconds']} s",
+              flush=True)
+    return row
+
+
+# ----------------------------------------------------------------------------------------------- report
+def summary(rows, frames) -> dict:
+    out = {}
+    for frame in frames:
+        rs = [r for r in rows if frame in r]
+        if not rs:
+            continue
+        out[frame] = {"n": len(rs), "chamfer_mm_mean": float(np.mean([r[frame]["chamfer_mm"] for r in rs])),
+                      "chamfer_mm_median": float(np.median([r[frame]["chamfer_mm"] for r in rs])),
+                      "same_kind": int(sum(r[frame]["same_kind"] for r in rs)),
+                      "same_sleeve": int(sum(r[frame]["same_sleeve"] for r in rs)),
+                      "same_loops": int(sum(r[frame]["loops"] == r["input"]["loops"] for r in rs))}
+    return out
+
+
+def table(rows, frames) -> list[str]:
+    head = "| garment | kind / sleeve | loops in | " + " | ".join(
+        f"{f}: CD mm (acc/comp) | loops | pieces | class" for f in frames) + " |"
+    lines = [head, "|" + "---|" * (3 + 4 * len(frames))]
+    yn = {True: "", False: " **x**"}
+    for r in rows:
+        cells = [f"{r['name']} ({r['garment']})", f"{r['kind']} / {r['sleeve']}",
+                 f"{r['input']['loops']} ({r['input']['pieces']} pc)"]
+        for f in frames:
+            e = r[f]
+            cells += [f"{e['chamfer_mm']:.1f} ({e['acc_mm']:.1f}/{e['comp_mm']:.1f})", str(e["loops"]),
+                      str(e["pieces"]), f"{e['class'][0]}{yn[e['same_kind']]} / {e['class'][1]}{yn[e['same_sleeve']]}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
+    result = {"samples_each_way": SAMPLES, "frames": list(frames),
+              "summary": {"real": summary(real, frames), "procedural_unseen": summary(fresh, ("canonical",))},
+              "real": real, "procedural_unseen": fresh,
+              "command": "nice python experiments/eval_real_heldout.py"}
+    write_json(js, result)
+    notes = ""
+    if md.is_file() and NOTES_HEADING in md.read_text():
+        notes = md.read_text().split(NOTES_HEADING, 1)[1]
+    s = result["summary"]
+    lines = ["# Reconstruction of held-out real garments", "",
+             f"{len(real)} real garments of the MakeHuman clothes libraries (`wordrobe_lite.garments.real`, never "
+             "trained on; A-pose, canonical metres) and 7 fresh procedural garments of the unseen categories "
+             f"(seeds {FRESH_SEED + 1}..{FRESH_SEED + 7}), each reconstructed by `wordrobe reconstruct IN.obj --out "
+             "OUT.obj --frame F` with the shipped model and default settings (resolution 128, 100 fitting steps, "
+             "category guessed from the file name, arm pose auto).  `canonical` is the right frame for these files; "
+             "`auto` places the garment by its bounding box.  CD: mean L1 surface distance, 20k samples each way, "
+             "mm, (acc: reconstruction -> input, comp: input -> reconstruction) / 2.  Loops: boundary loops after "
+             "welding; pieces: parts with at least 1 % of the faces.  Class: kind / sleeves of the reconstruction "
+             "by a silhouette rule (`shape_class`), **x** where it differs from the input's.  Picture: "
+             f"`{png_rel}`.  Made by `experiments/eval_real_heldout.py`.", "", "## Summary", "",
+             "| set | frame | n | CD mean (mm) | CD median (mm) | same kind | same sleeves | same loops |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, key in (("real", "real"), ("procedural unseen", "procedural_unseen")):
+        for f, e in s[key].items():
+            lines.append(f"| {label} | {f} | {e['n']} | {e['chamfer_mm_mean']:.1f} | {e['chamfer_mm_median']:.1f} | "
+                         f"{e['same_kind']}/{e['n']} | {e['same_sleeve']}/{e['n']} | {e['same_loops']}/{e['n']} |")
+    lines += ["", "## Real garments", ""] + table(real, frames)
+    lines += ["", "## Procedural garments, unseen categories (canonical frame)", ""] + table(fresh, ("canonical",))
+    lines += ["", NOTES_HEADING + (notes.rstrip("\n") if notes else "\n\n(to be written from the picture)")]
+    atomic_write_bytes(md, ("\n".join(lines) + "\n").encode())
+
+
+def picture(real, fresh, frames, work: Path, out: Path) -> None:
+    """Front views: input | reconstruction per frame, real garments first, then the procedural ones."""
+    from PIL import Image
+
+    from wordrobe_lite.viz.render import gallery
+
+    parts = []
+    for rows, fr, ncols in ((real, frames, 4 * (1 + len(frames))), (fresh, ("canonical",), 4 * 2)):
+        items = []
+        for r in rows:
+            items.append((r["name"][:24], load_mesh(work / f"{r['name']}.obj")))
+            for f in fr:
+                e = r[f]
+                items.append((f"{f} {e['chamfer_mm']:.0f}mm {e['class'][0]}/{e['class'][1]}",
+                              load_mesh(work / f"{r['name']}__rec_{f}.obj")))
+        tmp = work / f"sheet_{len(parts)}.png"
+        gallery(items, tmp, views=("front",), size=150, ncols=min(ncols, len(items)))
+        parts.append(Image.open(tmp).convert("RGB"))
+    w = max(p.width for p in parts)
+    canvas = Image.new("RGB", (w, sum(p.height for p in parts) + 10 * (len(parts) - 1)), (255, 255, 255))
+    y = 0
+    for p in parts:
+        canvas.paste(p, (0, y))
+        y += p.height + 10
+    from wordrobe_lite.fileio import write_png
+
+    write_png(out, canvas)
+
+
+def main(argv=None) -> None:
+    import torch
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default="/tmp/wordrobe_real_heldout", help="inputs and reconstructions (reused)")
+    ap.add_argument("--frames", nargs="+", default=["canonical", "auto"])
+    ap.add_argument("--only", nargs="*", default=None, help="only these garment names (no report written)")
+    ap.add_argument("--no-fresh", action="store_true", help="skip the procedural garments")
+    ap.add_argument("--md", default=str(REPO / "results" / "real_heldout.md"))
+    ap.add_argument("--json", default=str(REPO / "results" / "real_heldout.json"))
+    ap.add_argument("--png", default=str(REPO / "docs" / "real_heldout.png"))
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    real = [evaluate(n, m, meta, work, args.frames) for n, m, meta in heldout_real_garments()
+            if not args.only or n in args.only]
+    fresh = []
+    if not args.no_fresh:
+        for k, cat in enumerate(UNSEEN, start=1):
+            name = f"procedural_{cat}"
+            if args.only and name not in args.only:
+                continue
+            g = generate(cat, FRESH_SEED + k)
+            fresh.append(evaluate(name, g.mesh, {"kind": cat, "sleeve": "-", "garment": f"seed {FRESH_SEED + k}"},
+                                  work, ("canonical",)))
+    if args.only:
+        return
+    md, png = Path(args.md), Path(args.png)
+    picture(real, fresh, args.frames, work, png)
+    write_report(real, fresh, args.frames, md, Path(args.json), png.relative_to(REPO).as_posix()
+                 if png.is_relative_to(REPO) else str(png))
+    print(f"wrote {md}, {args.json}, {png}")
+
+
+if __name__ == "__main__":
+    main()
