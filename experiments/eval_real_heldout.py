@@ -56,22 +56,26 @@ def chamfer_l1(rec, gt, n: int = SAMPLES, seed: int = 0) -> dict:
 
 
 def shape_class(mesh) -> tuple[str, str]:
-    """(kind, sleeve) of a garment in the canonical frame (A-pose or T-pose) by its silhouette.
+    """(kind, sleeve) of a garment in the canonical frame (A-pose or T-pose) by its shape.
 
-    Upper-body garments reach above y = 1.15 m; of them, those ending below 0.78 m are dresses (long coats too)
-    or, with separate legs at the hem, jumpsuits.  Bottoms with separate legs at the hem (no surface within
-    3 cm of the body axis in the lowest 2 cm) are trousers (hem below 0.45 m) or shorts, the others skirts.
+    Legs: no surface within 3 cm of the body's mid-plane (x = 0) in the lowest 30 % of the height (two
+    separate legs), or a crotch (more than 2 % of the surface of the lower 60 % within 3 cm of the body axis).
+    Upper-body garments reach above y = 1.15 m: with legs a jumpsuit, else a dress (long coats too) when they end
+    below 0.78 m, else a top.  Bottoms: with legs trousers (hem below 0.45 m) or shorts, else a skirt.
     Sleeves: the mesh reaches at most 0.23 m sideways (none), 0.44 m (short) or further (long).
     """
-    v = np.asarray(mesh.vertices)
-    lo, hi = v[:, 1].min(), v[:, 1].max()
-    hem = v[v[:, 1] < lo + 0.02]
-    split = bool(np.abs(hem[:, 0]).min() > 0.03)
+    p = sample_surface(mesh, 20_000, 0)[0]
+    lo, hi = p[:, 1].min(), p[:, 1].max()
+    band = p[(p[:, 1] > lo + 0.02) & (p[:, 1] < lo + 0.3 * (hi - lo))]
+    lower = p[p[:, 1] < lo + 0.6 * (hi - lo)]
+    mid = np.abs(band[:, 0]) < 0.03
+    crotch = (np.abs(lower[:, 0]) < 0.03) & (np.abs(lower[:, 2] - np.median(lower[:, 2])) < 0.05)
+    legs = bool(mid.mean() < 0.02 or crotch.mean() > 0.02)
     if hi > 1.15:
-        kind = "top" if lo > 0.78 else ("jumpsuit" if split else "dress")
+        kind = "jumpsuit" if legs else "dress" if lo < 0.78 else "top"
     else:
-        kind = ("trousers" if lo < 0.45 else "shorts") if split else "skirt"
-    reach = float(np.abs(v[:, 0]).max())
+        kind = ("trousers" if lo < 0.45 else "shorts") if legs else "skirt"
+    reach = float(np.abs(p[:, 0]).max())
     sleeve = "none" if reach < 0.23 else "short" if reach < 0.44 else "long"
     return kind, sleeve
 
@@ -96,7 +100,7 @@ def reconstruct(src: Path, out: Path, frame: str) -> dict:
     return info
 
 
-def evaluate(name: str, gt, meta: dict, work: Path, frames) -> dict:
+def evaluate(name: str, gt, meta: dict, work: Path, frames, cached: bool = False) -> dict:
     src = work / f"{name}.obj"
     if not src.is_file():
         write_obj(src, gt, header=f"{name} (canonical metres)")
@@ -106,6 +110,8 @@ def evaluate(name: str, gt, meta: dict, work: Path, frames) -> dict:
            "input": {**topology(gt), "faces": int(len(gt.faces)), "class": [kind_in, sleeve_in]}}
     for frame in frames:
         out = work / f"{name}__rec_{frame}.obj"
+        if cached and not (out.is_file() and out.with_suffix(".log").is_file()):
+            continue
         info = reconstruct(src, out, frame)
         rec = load_mesh(out)
         kind, sleeve = shape_class(rec)
@@ -145,6 +151,9 @@ def table(rows, frames) -> list[str]:
         cells = [f"{r['name']} ({r['garment']})", f"{r['kind']} / {r['sleeve']}",
                  f"{r['input']['loops']} ({r['input']['pieces']} pc)"]
         for f in frames:
+            if f not in r:
+                cells += ["(not run)", "", "", ""]
+                continue
             e = r[f]
             cells += [f"{e['chamfer_mm']:.1f} ({e['acc_mm']:.1f}/{e['comp_mm']:.1f})", str(e["loops"]),
                       str(e["pieces"]), f"{e['class'][0]}{yn[e['same_kind']]} / {e['class'][1]}{yn[e['same_sleeve']]}"]
@@ -185,32 +194,54 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
     atomic_write_bytes(md, ("\n".join(lines) + "\n").encode())
 
 
+# front-view windows (m) and cell sizes (h, w): every cell of a strip at one scale, so heights compare
+EXTENT, CELL = (-0.6, 0.6, 0.0, 1.66), (249, 180)               # real garments, A-pose
+EXTENT_T, CELL_T = (-0.9, 0.9, 0.0, 1.66), (166, 180)           # procedural garments, T-pose
+GUIDES = {"waist": 1.07, "neck": 1.47}  # canonical landmarks (garments.frame), drawn as faint lines
+
+
 def picture(real, fresh, frames, work: Path, out: Path) -> None:
-    """Front views: input | reconstruction per frame, real garments first, then the procedural ones."""
-    from PIL import Image
+    """Front views at one scale: input | reconstruction per frame, real garments first, then procedural ones."""
+    from PIL import Image, ImageDraw
 
-    from wordrobe_lite.viz.render import gallery
-
-    parts = []
-    for rows, fr, ncols in ((real, frames, 4 * (1 + len(frames))), (fresh, ("canonical",), 4 * 2)):
-        items = []
-        for r in rows:
-            items.append((r["name"][:24], load_mesh(work / f"{r['name']}.obj")))
-            for f in fr:
-                e = r[f]
-                items.append((f"{f} {e['chamfer_mm']:.0f}mm {e['class'][0]}/{e['class'][1]}",
-                              load_mesh(work / f"{r['name']}__rec_{f}.obj")))
-        tmp = work / f"sheet_{len(parts)}.png"
-        gallery(items, tmp, views=("front",), size=150, ncols=min(ncols, len(items)))
-        parts.append(Image.open(tmp).convert("RGB"))
-    w = max(p.width for p in parts)
-    canvas = Image.new("RGB", (w, sum(p.height for p in parts) + 10 * (len(parts) - 1)), (255, 255, 255))
-    y = 0
-    for p in parts:
-        canvas.paste(p, (0, y))
-        y += p.height + 10
     from wordrobe_lite.fileio import write_png
+    from wordrobe_lite.viz.render import render_views
 
+    label_h = 30
+    per_row = 4
+
+    def strip(rows, fr, extent, size):
+        h, w = size
+        n = 1 + len(fr)
+        nrows = (len(rows) + per_row - 1) // per_row
+        img = Image.new("RGB", (per_row * n * w + (per_row - 1) * 8, nrows * (h + label_h)), (255, 255, 255))
+        draw = ImageDraw.Draw(img)
+        for k, r in enumerate(rows):
+            rr, cc = divmod(k, per_row)
+            x0, y0 = cc * (n * w + 8), rr * (h + label_h)
+            meshes = [("input", load_mesh(work / f"{r['name']}.obj"))]
+            meshes += [(f, load_mesh(work / f"{r['name']}__rec_{f}.obj")) for f in fr if f in r]
+            draw.text((x0 + 3, y0 + 2), f"{r['name'][:40]}", fill=(0, 0, 0))
+            for j, (lab, m) in enumerate(meshes):
+                view = render_views(m, views=("front",), size=(h, w), extent=extent)[0]
+                cell = Image.fromarray(view)
+                cd = ImageDraw.Draw(cell)
+                for yv in GUIDES.values():
+                    py = int(round((extent[3] - yv) / (extent[3] - extent[2]) * h))
+                    cd.line([(0, py), (6, py)], fill=(200, 60, 60))
+                    cd.line([(w - 7, py), (w - 1, py)], fill=(200, 60, 60))
+                img.paste(cell, (x0 + j * w, y0 + label_h))
+                text = lab if lab == "input" else f"{lab} {r[lab]['chamfer_mm']:.0f}mm {'/'.join(r[lab]['class'])}"
+                draw.text((x0 + j * w + 3, y0 + 15), text, fill=(90, 90, 90) if lab == "input" else (0, 0, 160))
+        return img
+
+    parts = [strip(real, frames, EXTENT, CELL), strip(fresh, ("canonical",), EXTENT_T, CELL_T)]
+    width = max(p.width for p in parts)
+    canvas = Image.new("RGB", (width, sum(p.height for p in parts) + 24), (255, 255, 255))
+    canvas.paste(parts[0], (0, 0))
+    ImageDraw.Draw(canvas).text((3, parts[0].height + 6), "procedural garments of the unseen categories "
+                                "(fresh seeds, T-pose)", fill=(0, 0, 0))
+    canvas.paste(parts[1], (0, parts[0].height + 24))
     write_png(out, canvas)
 
 
@@ -222,6 +253,8 @@ def main(argv=None) -> None:
     ap.add_argument("--frames", nargs="+", default=["canonical", "auto"])
     ap.add_argument("--only", nargs="*", default=None, help="only these garment names (no report written)")
     ap.add_argument("--no-fresh", action="store_true", help="skip the procedural garments")
+    ap.add_argument("--cached", action="store_true",
+                    help="reconstruct nothing: report the reconstructions already in --work")
     ap.add_argument("--md", default=str(REPO / "results" / "real_heldout.md"))
     ap.add_argument("--json", default=str(REPO / "results" / "real_heldout.json"))
     ap.add_argument("--png", default=str(REPO / "docs" / "real_heldout.png"))
@@ -229,17 +262,20 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    real = [evaluate(n, m, meta, work, args.frames) for n, m, meta in heldout_real_garments()
+    real = [evaluate(n, m, meta, work, args.frames, args.cached) for n, m, meta in heldout_real_garments()
             if not args.only or n in args.only]
+    real = [r for r in real if any(f in r for f in args.frames)]
     fresh = []
     if not args.no_fresh:
         for k, cat in enumerate(UNSEEN, start=1):
             name = f"procedural_{cat}"
             if args.only and name not in args.only:
                 continue
-            g = generate(cat, FRESH_SEED + k)
-            fresh.append(evaluate(name, g.mesh, {"kind": cat, "sleeve": "-", "garment": f"seed {FRESH_SEED + k}"},
-                                  work, ("canonical",)))
+            gt = None if (work / f"{name}.obj").is_file() else generate(cat, FRESH_SEED + k).mesh
+            meta = {"kind": cat, "sleeve": "-", "garment": f"seed {FRESH_SEED + k}"}
+            row = evaluate(name, gt, meta, work, ("canonical",), args.cached)
+            if "canonical" in row:
+                fresh.append(row)
     if args.only:
         return
     md, png = Path(args.md), Path(args.png)
