@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import re
 import time
 from pathlib import Path
 
@@ -55,14 +56,15 @@ def chamfer_l1(rec, gt, n: int = SAMPLES, seed: int = 0) -> dict:
     return {"chamfer_mm": 500.0 * (acc + comp), "acc_mm": 1000.0 * acc, "comp_mm": 1000.0 * comp}
 
 
-def shape_class(mesh) -> tuple[str, str]:
+def shape_class(mesh, tpose: bool = False) -> tuple[str, str]:
     """(kind, sleeve) of a garment in the canonical frame (A-pose or T-pose) by its shape.
 
     Legs: no surface within 3 cm of the body's mid-plane (x = 0) in the lowest 30 % of the height (two
     separate legs), or a crotch (more than 2 % of the surface of the lower 60 % within 3 cm of the body axis).
     Upper-body garments reach above y = 1.15 m: with legs a jumpsuit, else a dress (long coats too) when they end
     below 0.78 m, else a top.  Bottoms: with legs trousers (hem below 0.45 m) or shorts, else a skirt.
-    Sleeves: the mesh reaches at most 0.23 m sideways (none), 0.44 m (short) or further (long).
+    Sleeves (upper-body garments): the mesh reaches at most 0.23 m sideways (none), 0.44 m (short) or further
+    (long) in the A-pose of the real set; 0.26 m and 0.62 m in the T-pose (``tpose``) of procedural garments.
     """
     p = sample_surface(mesh, 20_000, 0)[0]
     lo, hi = p[:, 1].min(), p[:, 1].max()
@@ -76,7 +78,8 @@ def shape_class(mesh) -> tuple[str, str]:
     else:
         kind = ("trousers" if lo < 0.45 else "shorts") if legs else "skirt"
     reach = float(np.abs(p[:, 0]).max())
-    sleeve = "none" if reach < 0.23 else "short" if reach < 0.44 else "long"
+    t_none, t_short = (0.26, 0.62) if tpose else (0.23, 0.44)
+    sleeve = "none" if hi <= 1.15 or reach < t_none else "short" if reach < t_short else "long"
     return kind, sleeve
 
 
@@ -100,12 +103,12 @@ def reconstruct(src: Path, out: Path, frame: str) -> dict:
     return info
 
 
-def evaluate(name: str, gt, meta: dict, work: Path, frames, cached: bool = False) -> dict:
+def evaluate(name: str, gt, meta: dict, work: Path, frames, cached: bool = False, tpose: bool = False) -> dict:
     src = work / f"{name}.obj"
     if not src.is_file():
         write_obj(src, gt, header=f"{name} (canonical metres)")
     gt = load_mesh(src)
-    kind_in, sleeve_in = shape_class(gt)
+    kind_in, sleeve_in = shape_class(gt, tpose)
     row = {"name": name, "kind": meta.get("kind"), "sleeve": meta.get("sleeve"), "garment": meta.get("garment"),
            "input": {**topology(gt), "faces": int(len(gt.faces)), "class": [kind_in, sleeve_in]}}
     for frame in frames:
@@ -114,11 +117,12 @@ def evaluate(name: str, gt, meta: dict, work: Path, frames, cached: bool = False
             continue
         info = reconstruct(src, out, frame)
         rec = load_mesh(out)
-        kind, sleeve = shape_class(rec)
-        arm = next((ln for ln in info["stdout"] if "deg below horizontal" in ln), "")
+        kind, sleeve = shape_class(rec, tpose)
+        arm = re.search(r"sleeves (\d+) deg below horizontal", " ".join(info["stdout"]))
         row[frame] = {**chamfer_l1(rec, gt), **topology(rec), "faces": int(len(rec.faces)),
                       "class": [kind, sleeve], "same_kind": kind == kind_in, "same_sleeve": sleeve == sleeve_in,
-                      "arms_raised": bool(arm), "seconds": info["seconds"],
+                      "arms_raised_from_deg": int(arm.group(1)) if arm else None, "seconds": info["seconds"],
+                      "fit_rounds": sum("fit round" in ln for ln in info["stdout"]),
                       "y_range_m": [round(float(rec.vertices[:, 1].min()), 3),
                                     round(float(rec.vertices[:, 1].max()), 3)]}
         print(f"{name:32s} {frame:9s} CD {row[frame]['chamfer_mm']:6.1f} mm  loops {row[frame]['loops']:2d} "
@@ -144,19 +148,20 @@ def summary(rows, frames) -> dict:
 
 def table(rows, frames) -> list[str]:
     head = "| garment | kind / sleeve | loops in | " + " | ".join(
-        f"{f}: CD mm (acc/comp) | loops | pieces | class" for f in frames) + " |"
-    lines = [head, "|" + "---|" * (3 + 4 * len(frames))]
+        f"{f}: CD mm (acc/comp) | loops | pieces | class | arms raised" for f in frames) + " |"
+    lines = [head, "|" + "---|" * (3 + 5 * len(frames))]
     yn = {True: "", False: " **x**"}
     for r in rows:
         cells = [f"{r['name']} ({r['garment']})", f"{r['kind']} / {r['sleeve']}",
                  f"{r['input']['loops']} ({r['input']['pieces']} pc)"]
         for f in frames:
             if f not in r:
-                cells += ["(not run)", "", "", ""]
+                cells += ["(not run)", "", "", "", ""]
                 continue
             e = r[f]
             cells += [f"{e['chamfer_mm']:.1f} ({e['acc_mm']:.1f}/{e['comp_mm']:.1f})", str(e["loops"]),
-                      str(e["pieces"]), f"{e['class'][0]}{yn[e['same_kind']]} / {e['class'][1]}{yn[e['same_sleeve']]}"]
+                      str(e["pieces"]), f"{e['class'][0]}{yn[e['same_kind']]} / {e['class'][1]}{yn[e['same_sleeve']]}",
+                      f"from {e['arms_raised_from_deg']} deg" if e.get("arms_raised_from_deg") else "no"]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -179,8 +184,10 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
              "category guessed from the file name, arm pose auto).  `canonical` is the right frame for these files; "
              "`auto` places the garment by its bounding box.  CD: mean L1 surface distance, 20k samples each way, "
              "mm, (acc: reconstruction -> input, comp: input -> reconstruction) / 2.  Loops: boundary loops after "
-             "welding; pieces: parts with at least 1 % of the faces.  Class: kind / sleeves of the reconstruction "
-             "by a silhouette rule (`shape_class`), **x** where it differs from the input's.  Picture: "
+             "welding; pieces: parts with at least 1 % of the area.  Arms raised: the importer found A-pose sleeves and "
+             "raised them to the T-pose before encoding (and lowered them again in the output).  Class: kind / "
+             "sleeves of the reconstruction by a shape rule (`shape_class`), **x** where it differs from the "
+             "input's.  Picture: "
              f"`{png_rel}`.  Made by `experiments/eval_real_heldout.py`.", "", "## Summary", "",
              "| set | frame | n | CD mean (mm) | CD median (mm) | same kind | same sleeves | same loops |",
              "|---|---|---|---|---|---|---|---|"]
@@ -273,7 +280,7 @@ def main(argv=None) -> None:
                 continue
             gt = None if (work / f"{name}.obj").is_file() else generate(cat, FRESH_SEED + k).mesh
             meta = {"kind": cat, "sleeve": "-", "garment": f"seed {FRESH_SEED + k}"}
-            row = evaluate(name, gt, meta, work, ("canonical",), args.cached)
+            row = evaluate(name, gt, meta, work, ("canonical",), args.cached, tpose=True)
             if "canonical" in row:
                 fresh.append(row)
     if args.only:
