@@ -26,19 +26,23 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
 import re
 import time
 from pathlib import Path
 
 import numpy as np
+import torch
+from PIL import Image, ImageDraw
 from scipy.spatial import cKDTree
 
 from wordrobe_lite.cli import main as wordrobe
-from wordrobe_lite.fileio import read_json, write_json, write_obj, atomic_write_bytes
+from wordrobe_lite.fileio import atomic_write_bytes, read_json, write_json, write_obj, write_png
 from wordrobe_lite.garments import UNSEEN, generate
 from wordrobe_lite.garments.real import heldout_real_garments
 from wordrobe_lite.geometry.mesh import clean, load_mesh, sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops, major_parts
+from wordrobe_lite.viz.render import render_views
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = 20_000
@@ -99,7 +103,7 @@ def reconstruct(src: Path, out: Path, frame: str) -> dict:
     with contextlib.redirect_stdout(buf):
         rc = wordrobe(["reconstruct", str(src), "--out", str(out), "--frame", frame, "--no-preview"])
     info = {"rc": rc, "seconds": round(time.time() - t0, 1), "stdout": buf.getvalue().strip().splitlines()}
-    atomic_write_bytes(log, __import__("json").dumps(info).encode())
+    atomic_write_bytes(log, json.dumps(info).encode())
     return info
 
 
@@ -209,11 +213,6 @@ GUIDES = {"waist": 1.07, "neck": 1.47}  # canonical landmarks (garments.frame), 
 
 def picture(real, fresh, frames, work: Path, out: Path) -> None:
     """Front views at one scale: input | reconstruction per frame, real garments first, then procedural ones."""
-    from PIL import Image, ImageDraw
-
-    from wordrobe_lite.fileio import write_png
-    from wordrobe_lite.viz.render import render_views
-
     label_h = 30
     per_row = 4
 
@@ -253,8 +252,6 @@ def picture(real, fresh, frames, work: Path, out: Path) -> None:
 
 
 def main(argv=None) -> None:
-    import torch
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", default="/tmp/wordrobe_real_heldout", help="inputs and reconstructions (reused)")
     ap.add_argument("--frames", nargs="+", default=["canonical", "auto"])
