@@ -9,8 +9,11 @@ vertices) or a missing simulator is one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
-PRESETS = ("tiny", "default")  # the same as wordrobe_lite.sim.drape.PRESETS (kept here so --help imports no numpy)
+from ..sim.drape import PRESETS, DrapeConfig, DrapeError, drape, import_newton, write_outputs
+from ..texture.export import load_mesh
 
 
 def add_parser(subparsers) -> None:
@@ -32,12 +35,6 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``wordrobe drape`` (module docstring)."""
-    import sys
-    from pathlib import Path
-
-    from ..sim.drape import DrapeConfig, DrapeError, drape, import_newton, write_outputs
-    from ..texture.export import load_mesh
-
     path = Path(args.garment)
     if path.is_dir():
         path = path / "garment.obj"
@@ -47,16 +44,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--seconds must be positive, got {args.seconds}")
         config = config.replace(seconds=float(args.seconds))
     mesh = load_mesh(path)
-    try:
-        import_newton()
-        progress = None if args.quiet else (
-            lambda k, n: print(f"\rframe {k}/{n}", end="", file=sys.stderr, flush=True))
-        result = drape(mesh, config, progress=progress)
-    except DrapeError as exc:
-        raise ValueError(str(exc)) from None
-    if progress is not None:
-        print(file=sys.stderr)
-    paths = write_outputs(mesh, result, args.out, source=str(path))
+    paths, result = drape_and_write(mesh, config, args.out, str(path), quiet=args.quiet)
     m, info = result.metrics, result.info
     settled = m["settled_at_s"]
     print(f"draped {path} ({info['particles']} particles, {info['frames']} frames = {info['simulated_s']:.2f} s) "
@@ -66,3 +54,18 @@ def run(args: argparse.Namespace) -> int:
           f"{'settled at %.2f s' % settled if settled is not None else 'not settled'}, "
           f"{m['lost_vertices']} lost; wrote {len(paths)} files to {args.out}")
     return 0
+
+
+def drape_and_write(mesh, config, out, source: str, quiet: bool = False):
+    """Drape ``mesh`` and write its files into ``out`` (also ``wordrobe generate --drape``); returns ``(paths,
+    DrapeResult)``.  A garment that cannot be draped, or a missing simulator, raises ValueError (one line)."""
+    try:
+        import_newton()
+        progress = None if quiet else (
+            lambda k, n: print(f"\rdrape: frame {k}/{n}", end="", file=sys.stderr, flush=True))
+        result = drape(mesh, config, progress=progress)
+    except DrapeError as exc:
+        raise ValueError(str(exc)) from None
+    if progress is not None:
+        print(file=sys.stderr)
+    return write_outputs(mesh, result, out, source=source), result

@@ -20,6 +20,9 @@ from tqdm.auto import tqdm
 
 from .. import generation as G
 from ..fileio import json_bytes, png_bytes
+from ..sim import metrics as drape_metrics
+from ..sim.drape import DrapeConfig, DrapeError, import_newton
+from .drape import drape_and_write
 
 EMBEDDERS = ("minilm-lit", "clip")
 # the same as wordrobe_lite.generation's (tests check it), repeated so that `wordrobe --help` imports no numpy
@@ -58,6 +61,10 @@ def add_parser(subparsers) -> None:
     g.add_argument("--prompts", default=None, metavar="FILE",
                    help="many garments: one prompt per line (blank lines and # comments skipped); DIR gets one "
                         "subfolder per prompt and sheet.png")
+    g.add_argument("--drape", action="store_true",
+                   help="then drape the garment on the body proxy with the cloth simulator (the optional [sim] "
+                        "extra; minutes on a CPU, the first run compiles for about 2 min): DIR/drape/ gets "
+                        "draped.obj, draped.glb, preview.png and report.json (see `wordrobe drape`)")
     g.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
     g.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -89,6 +96,11 @@ def run(args: argparse.Namespace) -> int:
     out = G.check_out(args.out, args.overwrite)
     G.check_request(args.prompt, args.geometry_prompt, args.texture_prompt, args.sketch, args.seed,
                              args.resolution, args.texture_resolution)
+    if args.drape:
+        try:
+            import_newton()              # before any model loads: a missing simulator is one line, nothing written
+        except DrapeError as exc:
+            raise ValueError(str(exc)) from None
     _threads(args.threads)
     t = time.perf_counter()
     models = G.load_models(args.backend, args.embedder)
@@ -102,10 +114,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}/: garment.obj/.mtl + texture.png, garment.glb, preview.png, latent.npz, report.json "
           f"({m['faces']} faces, {m['boundary_loops']} openings, {m['area_m2']:.2f} m^2; {t['total']:.1f} s, "
           f"models {res.report['models_load_s']:.1f} s)")
+    if args.drape:
+        paths, dr = drape_and_write(res.mesh, DrapeConfig.default(), out / "drape", str(out / "garment.obj"),
+                                    quiet=args.quiet)
+        goals = drape_metrics.goals(dr.metrics, dr.info.get("run_s_without_compile"))
+        print(f"draped into {out}/drape/ in {dr.info['wall_s']:.1f} s: " +
+              ", ".join(f"{k} {'ok' if v else 'missed'}" for k, v in goals.items()))
     return 0
 
 
 def _run_batch(args) -> int:
+    if args.drape:
+        raise ValueError("--drape drapes one garment; drape a batch's garments with `wordrobe drape DIR/NNN-...`")
     if args.prompt is not None:
         raise ValueError("give either PROMPT or --prompts FILE, not both")
     if args.threads is not None and args.threads < 1:

@@ -1,5 +1,5 @@
 """The held-out set of real garments: meshes made by people, never trained on, for judging reconstruction
-(notebook 02; built by ``experiments/real_garments.py``).
+(``experiments/eval_real_heldout.py``; built by ``experiments/real_garments.py``).
 
 29 garments from the two public MakeHuman clothes libraries, in the canonical frame (metres, Y up, floor at
 y = 0, facing +Z) with the arms in the A-pose as authored, welded, at most 8000 triangles each:
@@ -21,6 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from ..paths import ASSETS
 
@@ -36,8 +37,6 @@ def manifest(folder=REAL_HELDOUT) -> dict:
 
 def load_real_garment(path):
     """One garment file of the set (``.obj`` or gzipped ``.obj.gz``) as a trimesh.Trimesh, exactly as stored."""
-    import trimesh
-
     path = Path(path)
     data = path.read_bytes()
     if path.suffix == ".gz":
