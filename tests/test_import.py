@@ -13,8 +13,8 @@ from wordrobe_lite.config import DataConfig
 from wordrobe_lite.garments import io
 
 CFG = DataConfig.tiny()
-EXPECTED = {  # file -> guessed category
-    "mh_F_Dress_01.obj": "dress", "mh_Tank_Top_01.obj": "tee_sleeveless", "mh_female_jacket.obj": "jacket",
+EXPECTED = {  # file -> category (from the shape, refined by the name: the dress has armholes)
+    "mh_F_Dress_01.obj": "dress_sleeveless", "mh_Tank_Top_01.obj": "tee_sleeveless", "mh_female_jacket.obj": "jacket",
     "mh_female_pencil_skirt.obj": "skirt_2_panels", "mh_male_pants.obj": "pants_straight_sides",
     "mh_male_tshirt.obj": "tee",
 }
@@ -135,11 +135,10 @@ def test_bad_inputs_write_nothing(tmp_path):
 
 
 def test_huge_and_multi_part_meshes(tmp_path):
-    huge = trimesh.creation.icosphere(subdivisions=5, radius=0.2)   # 20480 faces
-    huge.apply_translation([0, 1.2, 0])
-    huge.export(tmp_path / "ball.ply")
-    mesh, cat, rep = io.prepare_mesh(tmp_path / "ball.ply", frame="canonical", max_faces=2000)
-    assert cat == "unknown" and len(mesh.faces) <= 2000 and rep["n_faces_in"] == 20480
+    huge = _tube(r=0.2).subdivide().subdivide().subdivide().subdivide().subdivide()   # 48 * 4^5 = 49152 faces
+    huge.export(tmp_path / "tube.ply")
+    mesh, cat, rep = io.prepare_mesh(tmp_path / "tube.ply", frame="canonical", max_faces=2000)
+    assert cat == "skirt_2_panels" and len(mesh.faces) <= 2000 and rep["n_faces_in"] == 49152
     assert "decimated" in rep and any("decimated" in w for w in rep["warnings"])
     two = trimesh.util.concatenate([_tube(x=-0.1, r=0.05), _tube(x=0.1, r=0.05)])
     two.export(tmp_path / "two_legs.off")

@@ -48,6 +48,8 @@ import numpy as np
 
 from ..config import FRAME_PRESETS, POSE_MODES
 from ..geometry.mesh import MESH_SUFFIXES
+from .kind import NoKind, NotAGarment, classify, resolve
+from .params import FEATURES
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
@@ -55,6 +57,7 @@ POSES = POSE_MODES
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01}
 MAKEHUMAN_FLOOR_Y = -0.82  # metres, y of the feet in MakeHuman's frame
 DEFAULT_MAX_FACES = 20_000
+HOOD_ABOVE = 0.08  # metres, the crown of a hood above the top of the head
 
 # file-name keywords -> category (first match wins, so the specific ones come first)
 _KEYWORDS = (
@@ -153,14 +156,46 @@ def from_canonical(vertices, report: dict) -> np.ndarray:
     return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
 
 
+def _shape_and_category(mesh, category: str | None, name_category: str | None):
+    """(`kind.Shape` or None, category, how it was found) of a mesh (`garments.kind`)."""
+    try:
+        shape = classify(mesh)
+    except NoKind:
+        if not category:
+            raise
+        return None, category, "given"  # the openings fit no kind, but the caller says what it is
+    if category:
+        return shape, category, "given"
+    return (shape, *resolve(shape, name_category))
+
+
+def _y_landmark(shape, kind: str, cat: str, top_y: float, fr) -> tuple[float, str]:
+    """(y shift, description): bottoms put their waistband (the top of the mesh) at ``Frame.waist_y``; tops,
+    dresses and jumpsuits with square level cuffs (T-pose sleeves, on the arm axis) put the cuffs at
+    ``Frame.shoulder_y``, hooded ones the hood's crown ``HOOD_ABOVE`` above the head, others the top of the mesh
+    (collar, straps) at the base of the neck ``Frame.neck_y``."""
+    if kind in ("skirt", "pants"):
+        return fr.waist_y - top_y, f"top of the mesh (waistband) -> waist y={fr.waist_y}"
+    if shape is not None and shape.cuff_y is not None:
+        return fr.shoulder_y - shape.cuff_y, f"level sleeve cuffs -> shoulder y={fr.shoulder_y}"
+    hooded = FEATURES[cat].hood if cat in FEATURES else bool(shape is not None and shape.hood)
+    if hooded:
+        y = fr.head_top_y + HOOD_ABOVE
+        return y - top_y, f"top of the hood -> y={y:.2f} ({HOOD_ABOVE} m above the head)"
+    return fr.neck_y - top_y, f"top of the mesh (collar) -> neck y={fr.neck_y}"
+
+
 def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category: str | None = None,
-                       pose: str = "auto"):
+                       pose: str = "auto", name_category: str | None = None):
     """Scale and move ``mesh`` into the canonical frame; returns ``(aligned copy, report dict)``.
 
     ``frame`` is one of "auto", "canonical", "korosteleva", "makehuman", "smpl" and ``units`` one of "auto",
     "m", "dm", "cm" (see the module docstring for exactly what each does).  ``category`` picks the y landmark
     of the bounding-box rule (bottoms: waist; others: neck).  ``pose``: "auto" raises an A-pose top's arms to
-    the T-pose, "keep" leaves them (module docstring).
+    the T-pose, "keep" leaves them (module docstring).  Without ``category`` the category is read from the
+    mesh's shape (`garments.kind.classify`), refined by ``name_category`` (guessed from a file name) where that
+    fits the shape.  A mesh that is no garment (closed, one opening, or openings fitting no kind when no
+    ``category`` is given) raises `garments.kind.NotAGarment` (a ValueError).
     """
     from .frame import frame as canonical_frame
 
@@ -182,34 +217,34 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     v = v * scale
     fr = canonical_frame()
     lo, hi = v.min(0), v.max(0)
-    cat = category or "unknown"
+    scaled = mesh.copy()
+    scaled.vertices = v
+    shape, cat, cat_how = _shape_and_category(scaled, category, name_category)
+    kind = FEATURES[cat].kind if cat in FEATURES else shape.kind if shape is not None else "top"
     if frame == "canonical":
         shift, rule = np.zeros(3), "none (already canonical)"
     elif frame == "makehuman":
         shift, rule = np.array([0.0, -MAKEHUMAN_FLOOR_Y, 0.0]), f"y += {-MAKEHUMAN_FLOOR_Y} (MakeHuman feet -> floor)"
     elif frame == "smpl":
         shift, rule = np.array([0.0, fr.hip_y, 0.0]), f"y += {fr.hip_y} (SMPL pelvis -> canonical hip height)"
-    else:  # auto, korosteleva: bounding-box landmarks
+    else:  # auto, korosteleva: landmarks of the garment's shape
         centre = (lo + hi) / 2
-        target_top = fr.waist_y if is_bottom(cat) else fr.neck_y
-        shift = np.array([-centre[0], target_top - hi[1], -centre[2]])
-        rule = (f"bbox centred in x/z; top of bbox -> {'waist' if is_bottom(cat) else 'neck'} "
-                f"y={target_top} ({'bottom' if is_bottom(cat) else 'top'} garment, category {cat})")
+        dy, how = _y_landmark(shape, kind, cat, float(hi[1]), fr)
+        shift = np.array([-centre[0], dy, -centre[2]])
+        rule = f"bbox centred in x/z; {how} ({kind}, category {cat})"
     v = v + shift
     aligned = mesh.copy()
     aligned.vertices = v
     angle, pose_how = None, "kept as given (pose='keep')"
     if pose == "auto":
-        from .pose import MIN_ANGLE_DEG, estimate_arm_angle, raise_arms
+        from .pose import arm_pose, raise_arms
 
-        angle = None if is_bottom(cat) else estimate_arm_angle(aligned, fr)
-        if angle is None or angle < MIN_ANGLE_DEG:
-            pose_how = ("a bottom: no arms" if is_bottom(cat) else "no sleeves found" if angle is None else
-                        f"T-pose already (sleeves {angle:.1f} deg below horizontal)")
-            angle = None
+        if kind in ("skirt", "pants"):
+            pose_how = "a bottom: no arms"
         else:
-            aligned.vertices = raise_arms(v, angle, fr)
-            pose_how = f"arms raised from {angle:.1f} deg below horizontal to the T-pose"
+            angle, pose_how = arm_pose(aligned, fr)
+            if angle is not None:
+                aligned.vertices = raise_arms(v, angle, fr)
     v = np.asarray(aligned.vertices, dtype=np.float64)
     report = {
         "frame": frame, "units": units, "units_how": units_how, "scale": scale,
@@ -217,6 +252,7 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
         "bbox_in": [[float(x) for x in mesh.vertices.min(0)], [float(x) for x in mesh.vertices.max(0)]],
         "bbox_m": [[float(x) for x in v.min(0)], [float(x) for x in v.max(0)]],
         "height_m": float(np.ptp(v[:, 1])), "pose": pose_how, "arm_angle_deg": angle,
+        "category": cat, "category_how": cat_how, "shape": shape.describe() if shape is not None else None,
         "warnings": [],
     }
     if v[:, 1].min() < -0.05:
@@ -257,17 +293,22 @@ def prepare_mesh(path, frame: str = "auto", units: str = "auto", category: str |
         raise ValueError(f"max_faces must be at least 100, got {max_faces}")
     mesh = load_mesh_file(source)
     n_in = (int(len(mesh.vertices)), int(len(mesh.faces)))
-    cat = category or guess_category(path.stem if path.is_file() else path.name)
+    guess = guess_category(path.stem if path.is_file() else path.name)
     if units == "auto" and spec_units is not None:
         units = spec_units
-    aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=cat, pose=pose)
+    try:
+        aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=category, pose=pose,
+                                             name_category=guess)
+    except NotAGarment as exc:
+        raise type(exc)(f"{source}: {exc}; pass --category to import it anyway" if isinstance(exc, NoKind)
+                        else f"{source}: {exc}") from None
+    cat = report["category"]
     if spec_units is not None:
         report["units_how"] = "from specification.json (properties.units_in_meter)"
     out = decimate(aligned, max_faces)
     parts = int(len(out.split(only_watertight=False)))
     report.update(file=str(source), format=source.suffix.lower()[1:], n_vertices_in=n_in[0], n_faces_in=n_in[1],
-                  n_faces=int(len(out.faces)), components=parts, category=cat,
-                  category_how="given" if category else "guessed from the name")
+                  n_faces=int(len(out.faces)), components=parts)
     if out is not aligned:
         report["decimated"] = f"{len(aligned.faces)} -> {len(out.faces)} faces (max_faces={max_faces})"
         report["warnings"].append(f"decimated from {len(aligned.faces)} to {len(out.faces)} faces")

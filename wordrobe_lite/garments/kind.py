@@ -16,8 +16,8 @@ opening) = "top", or "dress" when it is longer than ``DRESS_LENGTH``; neck + arm
 are "none" (armholes), "short" (the cuffs within ``LONG_SLEEVE`` of the shoulder) or "long".  A hood is cloth
 rising more than ``HOOD_RISE`` above the arm openings and narrower than ``HOOD_WIDTH`` at its top.
 
-Anything else raises `NotAGarment` (a ValueError) naming what was found: a closed surface (a body, a solid),
-a single opening (a hat, a shoe, a bag, a flat sheet), or openings that fit no kind.  A plain tube (two centred
+Anything else raises `NotAGarment` (a ValueError) naming what was found: a closed surface (a body, a solid) or
+a single opening (a hat, a shoe, a bag, a flat sheet); openings that fit no kind raise its subclass `NoKind`.  A plain tube (two centred
 openings of about the same size, ``TUBE_RATIO``) is a skirt unless a name says it is a strapless top.
 """
 from __future__ import annotations
@@ -54,7 +54,11 @@ KINDS = ("top", "dress", "skirt", "pants", "jumpsuit")
 
 
 class NotAGarment(ValueError):
-    """The mesh is no garment the frame can place (closed, one opening, or openings that fit no kind)."""
+    """The mesh is no garment: it is closed or has a single opening."""
+
+
+class NoKind(NotAGarment):
+    """The mesh has openings, but they fit no garment kind (a category given by hand may still place it)."""
 
 
 @dataclass(frozen=True)
@@ -115,8 +119,8 @@ class Shape:
         ft = FEATURES.get(category)
         if ft is None:
             return False
-        if self.tube:  # a tube is a skirt or a strapless (sleeveless, front-closed) top or dress
-            return ft.kind == "skirt" or (ft.kind in ("top", "dress") and not ft.sleeves and not ft.front_open)
+        if self.tube:  # a plain tube is a skirt or a strapless top or dress: the name decides
+            return ft.kind in ("skirt", "top", "dress")
         return ft.kind == self.kind and ft.sleeves == (self.sleeves != "none")
 
 
@@ -186,7 +190,7 @@ def classify(mesh) -> Shape:
     def fail(why: str):
         found = ", ".join(f"{o.get('role', '?')} ({o['L']:.2f} m at y {o['c'][1] - lo[1]:.2f} above the bottom, "
                           f"x {o['c'][0] - x0:+.2f})" for o in items)
-        raise NotAGarment(f"the mesh's {len(items)} openings fit no garment kind ({why}): {found}")
+        raise NoKind(f"the mesh's {len(items)} openings fit no garment kind ({why}): {found}")
 
     if odd:
         fail(f"{len(odd)} side opening(s) without a mirror twin")

@@ -40,6 +40,12 @@ SIDE_MARGIN = 0.06
 MIN_SLEEVE_SHARE = 0.01
 #: Boundary loops centred this far (m) beyond a shoulder joint's |x| are cuffs (`cuff_angle`).
 CUFF_MARGIN = 0.03
+#: A sleeve whose cuff centre is closer than this (m) to the shoulder joint is short cloth hanging from the
+#: shoulder seam (a T-pose short sleeve drooping), not a sleeve around a lowered arm; short sleeves (cuffs within
+#: ``SHORT_SLEEVE`` of the joint) read steeper than ``MAX_SHORT_ANGLE_DEG`` are drooping cloth too.
+MIN_REACH = 0.11
+SHORT_SLEEVE = 0.2
+MAX_SHORT_ANGLE_DEG = 65.0
 #: Axes scoring at least this share of the best score form the plateau whose centre is the estimate.
 PLATEAU = 0.97
 
@@ -126,6 +132,59 @@ def cuff_angle(mesh, fr=None) -> float | None:
         num += length * angle
         den += length
     return num / den if den > 0 else None
+
+
+def _cuff_loops(mesh, fr):
+    """The boundary loops centred beyond the shoulder joints by more than ``CUFF_MARGIN``: (side, points)."""
+    from ..geometry.topology import boundary_loops
+
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    for loop in boundary_loops(mesh):
+        p = v[np.asarray(loop)]
+        c = p.mean(0)
+        side = 1 if c[0] > 0 else -1
+        if side * c[0] >= fr.shoulder_half_width + CUFF_MARGIN and len(p) >= 3:
+            yield side, p
+
+
+def sleeve_reach(mesh, fr=None) -> float | None:
+    """Mean distance (m) from the shoulder joint to the centres of the sleeve cuffs, or None without cuffs."""
+    from .frame import frame
+
+    fr = frame() if fr is None else fr
+    d = [float(np.linalg.norm(p.mean(0) - fr.shoulder(side))) for side, p in _cuff_loops(mesh, fr)]
+    return float(np.mean(d)) if d else None
+
+
+def arm_pose(mesh, fr=None) -> tuple[float | None, str]:
+    """(angle to raise the arms by, or None to leave them; why), for a garment in the canonical frame.
+
+    `estimate_arm_angle` reads drooping short sleeves of a T-pose garment as lowered arms: cloth hanging from
+    the shoulder seam slopes down like an A-pose sleeve.  What tells them apart is where the cuffs are: a sleeve
+    around a lowered arm keeps its length from the shoulder joint, while cloth turning down about the shoulder
+    seam (above and outside the joint) swings its cuff in, next to the joint (measured: T-pose short sleeves of
+    12-16 cm drooped by 40-70 degrees bring their cuffs 0.03-0.10 m from the joint or inside the shoulder; A-pose
+    sleeves keep 0.12 m and more, the real A-pose t-shirt 0.15).  So sleeves are raised only when their cuffs
+    reach at least ``MIN_REACH`` from the joint, and short ones (``SHORT_SLEEVE``) only up to
+    ``MAX_SHORT_ANGLE_DEG`` (an A-pose lowers the arms 40-60 degrees; hanging cloth reads steeper).
+    """
+    from .frame import frame
+
+    fr = frame() if fr is None else fr
+    angle = estimate_arm_angle(mesh, fr)
+    if angle is None:
+        return None, "no sleeves found"
+    if angle < MIN_ANGLE_DEG:
+        return None, f"T-pose already (sleeves {angle:.1f} deg below horizontal)"
+    reach = sleeve_reach(mesh, fr)
+    if reach is None or reach < MIN_REACH:
+        where = "no cuff past the shoulder" if reach is None else f"cuffs {reach:.2f} m from the shoulder joint"
+        return None, (f"T-pose kept: the sleeves slope {angle:.1f} deg down but {where}, so they are short cloth "
+                      "drooping from the shoulder seam, not lowered arms")
+    if reach < SHORT_SLEEVE and angle > MAX_SHORT_ANGLE_DEG:
+        return None, (f"T-pose kept: short sleeves ({reach:.2f} m) hanging {angle:.1f} deg down, steeper than an "
+                      "A-pose: drooping cloth")
+    return angle, f"arms raised from {angle:.1f} deg below horizontal to the T-pose"
 
 
 def arm_weights(vertices, angle_deg: float, fr=None) -> np.ndarray:
