@@ -157,8 +157,8 @@ def _reconstruct(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".obj":
         raise ValueError(f"--out must name an .obj file, got {out}")
+    mesh, report = _load_mesh(args.mesh, args, with_report=True)  # a mesh that is no garment fails before the model loads
     space = _space(args)
-    mesh, report = _load_mesh(args.mesh, args, with_report=True)
     if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
         from ..latent.fit import fit_and_decode
 
