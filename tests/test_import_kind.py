@@ -82,9 +82,9 @@ def test_procedural_garments_are_read_and_placed_by_their_shape(category):
     shape = classify(g.mesh)
     assert (shape.kind, shape.sleeves != "none", shape.hood, shape.front_open) == \
         (ft.kind, ft.sleeves, ft.hood, ft.front_open), shape.describe()
-    if ft.sleeves:
-        long = g.params["sleeve_length"] * FR.arm_length > 0.3
-        assert shape.sleeves == ("long" if long else "short"), (g.params["sleeve_length"], shape.describe())
+    length = g.params.get("sleeve_length", 0.0) * FR.arm_length
+    if ft.sleeves and abs(length - 0.3) > 0.03:  # (the cuffs' distance from the shoulder is read within ~2 cm)
+        assert shape.sleeves == ("long" if length > 0.3 else "short"), (length, shape.describe())
     rng = np.random.default_rng(sum(map(ord, category)))
     moved = g.mesh.copy()
     moved.vertices = g.mesh.vertices + rng.uniform([-0.3, -0.5, -0.3], [0.3, 0.5, 0.3])
@@ -111,9 +111,13 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     drooped = tee.copy()
     drooped.vertices = droop(tee.vertices, angle)
     out, rep = io.align_to_canonical(drooped, frame="canonical", units="m")
-    assert rep["arm_angle_deg"] is None and "T-pose" in rep["pose"] or "no sleeves" in rep["pose"], rep["pose"]
-    assert np.array_equal(out.vertices, drooped.vertices)
-    assert FEATURES[rep["category"]].kind == "top"
+    assert rep["arm_angle_deg"] is None and "T-pose kept" in rep["pose"], rep["pose"]
+    assert np.array_equal(out.vertices, drooped.vertices) and rep["category"] == "tee"
+    # placed by --frame auto instead (the collar at the neck: 7-9 cm below where the builder has it), also left
+    moved = drooped.copy()
+    moved.vertices = drooped.vertices + [0.05, 0.4, -0.02]
+    out, rep = io.align_to_canonical(moved)
+    assert rep["arm_angle_deg"] is None and rep["category"] == "tee", rep["pose"]
     for a in (40, 55):
         posed = generate("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=a).mesh
         _, rep = io.align_to_canonical(posed, frame="canonical", units="m")

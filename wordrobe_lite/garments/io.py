@@ -21,17 +21,26 @@ Frame presets (``frame=``), applied after the unit scaling; none of them rotates
 * ``korosteleva``: Korosteleva & Lee 2021 samples (``<name>_sim.obj`` + ``specification.json``), centimetres,
   Y up, simulated on a body whose placement is not fixed across dataset versions, so they are aligned by
   the bounding-box landmarks below (centre x/z, then the floor/waist/neck rule).
-* ``auto``: units inferred as above, then bounding-box landmarks: x and z are centred on the bounding box;
-  in y, *bottoms* (skirts and pants: category names containing "skirt" or "pants") put the top of their
-  box at the canonical waist (``Frame.waist_y`` = 1.07 m) and everything else (tops, dresses, jackets,
-  jumpsuits, unknown) puts the top of its box at the base of the neck (``Frame.neck_y`` = 1.47 m), where
-  collars and shoulder straps end.  This is a coarse landmark fit (a few cm), meant for meshes of unknown
-  origin; prefer an explicit preset when you know where the data comes from.
+* ``auto``: units inferred as above, then landmarks of the garment's *shape*: `garments.kind.classify` reads
+  the kind (top, dress, skirt, pants, jumpsuit) from the mesh's openings, whatever the file is called (a
+  category guessed from the name refines it only where it fits the shape).  x and z are centred on the
+  bounding box; in y, skirts and pants put the top of their box (the waistband) at the canonical waist
+  (``Frame.waist_y`` = 1.07 m); tops, dresses and jumpsuits with square, level sleeve cuffs (T-pose sleeves, cut
+  across the arm axis) put the cuffs' centres at the shoulder joints' height (``Frame.shoulder_y`` = 1.43 m),
+  hooded ones the hood's crown ``HOOD_ABOVE`` above the head, and the others the top of their box (collar,
+  straps) at the base of the neck (``Frame.neck_y`` = 1.47 m).  This is a coarse landmark fit (a few cm; the
+  procedural garments' collars and straps rise 4-9 cm above the neck base, and their waistbands sit 0-8 cm
+  below the waist), meant for meshes of unknown origin; prefer an explicit preset when you know where the data
+  comes from.
+
+A mesh that is no garment is refused with a ValueError (`garments.kind.NotAGarment`) naming what was found: a
+closed surface (a body, a solid), a single opening (a hat, a shoe, a bag, a flat sheet), or openings that fit
+no kind (which an explicit ``category`` overrides).
 
 Pose (``pose=``): the canonical frame is the T-pose.  With "auto" (the default) a garment that is not a bottom has
-its sleeves' angle measured (`garments.pose.estimate_arm_angle`; the real test garments are A-pose, 50-60
-degrees) and, when it is at least ``pose.MIN_ANGLE_DEG`` below horizontal, its arms raised to the T-pose
-(`garments.pose.raise_arms`); the report records ``arm_angle_deg`` and `from_canonical` lowers them again.
+its sleeves' angle measured and, when they are lowered arms, its arms raised to the T-pose
+(`garments.pose.arm_pose`: the real test garments are A-pose, 50-60 degrees; drooping short sleeves of a T-pose
+garment are left as they are); the report records ``arm_angle_deg`` and `from_canonical` lowers them again.
 "keep" leaves the pose as given.
 Bad input raises ValueError/FileNotFoundError naming the file and the fix, before anything is written:
 missing, empty or unreadable files, point clouds (no faces), non-finite vertices, unknown formats.  Meshes with
@@ -243,6 +252,8 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
             pose_how = "a bottom: no arms"
         else:
             angle, pose_how = arm_pose(aligned, fr)
+            if angle is None and pose_how == "no sleeves found" and shape is not None and shape.sleeves != "none":
+                pose_how = "T-pose kept: the sleeves hang beside the shoulders (none reaches out past them)"
             if angle is not None:
                 aligned.vertices = raise_arms(v, angle, fr)
     v = np.asarray(aligned.vertices, dtype=np.float64)

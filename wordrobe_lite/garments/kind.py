@@ -8,8 +8,8 @@ reads the kind from the set:
   more than ``FRONT_SHARE`` of the garment's height is a front opening (an open jacket: neck, front and hem in
   one loop);
 * *side* openings come in mirrored pairs: a pair at the bottom of the garment, facing up or down and within
-  ``LEG_X`` of the centre line, is two leg openings; any other pair is two arm openings (armholes, or sleeve
-  cuffs when centred beyond ``SLEEVE_X``).
+  ``LEG_X`` of the centre line, is two leg openings; any other pair is two arm openings: sleeve cuffs when
+  centred beyond ``SLEEVE_X`` or hanging more than ``CUFF_DROP`` below the top of the garment, else armholes.
 
 Then: waist + two legs = trousers/shorts ("pants"); waist + hem = "skirt"; neck + two arms + hem (or a front
 opening) = "top", or "dress" when it is longer than ``DRESS_LENGTH``; neck + arms + legs = "jumpsuit".  Sleeves
@@ -39,6 +39,9 @@ FRONT_SHARE = 0.5
 LEG_X, LEG_BOTTOM = 0.3, 0.12
 #: Arm openings centred further than this (m) from the centre line are sleeve cuffs (else armholes).
 SLEEVE_X = 0.22
+#: Arm openings whose top is further than this (m) below the top of the garment are sleeve ends hanging down
+#: (an armhole reaches up to the shoulder strap).
+CUFF_DROP = 0.085
 #: Sleeves whose cuffs are further than this (m) from the shoulder (about the elbow) are long.
 LONG_SLEEVE = 0.3
 #: A garment with arms longer than this (m, from its top to its hem) is a dress.
@@ -233,7 +236,9 @@ def classify(mesh) -> Shape:
     sleeves, cuff_y = "none", None
     if arms:
         a, b = arms[0]
-        if min(abs(a["c"][0] - x0), abs(b["c"][0] - x0)) > SLEEVE_X:
+        out = min(abs(a["c"][0] - x0), abs(b["c"][0] - x0)) > SLEEVE_X
+        hanging = not hood and hi[1] - max(a["y1"], b["y1"]) > CUFF_DROP
+        if out or hanging:
             # the shoulder: about 10 cm below the top of the garment (collar) and 20 cm from the centre line
             top = hi[1] - (0.3 if hood else 0.1)
             reach = float(np.mean([np.hypot(abs(o["c"][0] - x0) - 0.2, o["c"][1] - top) for o in (a, b)]))
