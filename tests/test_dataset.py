@@ -195,7 +195,8 @@ def test_imports_survive_a_resumed_build(built, tmp_path, monkeypatch):
 
     root = tmp_path / "mixed"
     shutil.copytree(built.root, root)
-    ring = trimesh.creation.annulus(r_min=0.1, r_max=0.2, height=0.3, sections=24)
+    ring = trimesh.creation.cylinder(radius=0.2, height=0.3, sections=24)  # an open tube: a skirt's waist and hem
+    ring = trimesh.Trimesh(ring.vertices, ring.faces[np.abs(ring.face_normals[:, 2]) < 0.5], process=False)
     ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
     ring.export(tmp_path / "scan_skirt.obj")
     ds = import_garments([tmp_path / "scan_skirt.obj"], root, config=CFG, progress=False)
