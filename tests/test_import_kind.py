@@ -103,8 +103,8 @@ def test_procedural_garments_are_read_and_placed_by_their_shape(category):
 
 @pytest.mark.parametrize("seed", [3, 8, 13, 21, 34, 55])
 def test_drooping_short_sleeves_are_not_lowered_arms(seed):
-    """A T-pose tee with 12-17 cm sleeves drooped by 40-70 degrees about the shoulder seam is left as it is; the
-    same tee built in an A-pose (40 and 55 degrees) is raised."""
+    """A T-pose tee with 12-17 cm sleeves drooped by 40-70 degrees about the shoulder seam is left as it is, in
+    the builder's frame and placed by --frame auto."""
     rng = np.random.default_rng(seed)
     sleeve, angle = float(rng.uniform(0.22, 0.3)), float(rng.uniform(40, 70))
     tee = generate("tee", seed, overrides={"sleeve_length": sleeve}).mesh
@@ -118,11 +118,15 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     moved.vertices = drooped.vertices + [0.05, 0.4, -0.02]
     out, rep = io.align_to_canonical(moved)
     assert rep["arm_angle_deg"] is None and rep["category"] == "tee", rep["pose"]
-    for a in (40, 55):
-        posed = generate("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=a).mesh
+    # the same tee built in an A-pose has square-cut cuffs turned down with the sleeve, just as drooped: left too
+    # (short sleeves are raised only when clearly A-pose: `pose.arm_pose`); with long sleeves it is raised
+    for sleeve in (sleeve, 0.8):
+        posed = generate("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=45).mesh
         _, rep = io.align_to_canonical(posed, frame="canonical", units="m")
-        # (short sleeves read 0-15 degrees too close to horizontal: `pose.estimate_arm_angle`)
-        assert rep["arm_angle_deg"] is not None and a - 15 <= rep["arm_angle_deg"] <= a + 8, (a, rep["pose"])
+        if sleeve < 0.5:
+            assert rep["arm_angle_deg"] is None and "square-cut" in rep["pose"], rep["pose"]
+        else:
+            assert rep["arm_angle_deg"] is not None and abs(rep["arm_angle_deg"] - 45) <= 3, rep["pose"]
 
 
 def _open_cone():

@@ -251,7 +251,7 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
         if kind in ("skirt", "pants"):
             pose_how = "a bottom: no arms"
         else:
-            angle, pose_how = arm_pose(aligned, fr)
+            angle, pose_how = arm_pose(aligned, fr, short=None if shape is None else shape.sleeves == "short")
             if angle is None and pose_how == "no sleeves found" and shape is not None and shape.sleeves != "none":
                 pose_how = "T-pose kept: the sleeves hang beside the shoulders (none reaches out past them)"
             if angle is not None:

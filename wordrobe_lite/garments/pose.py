@@ -41,11 +41,14 @@ MIN_SLEEVE_SHARE = 0.01
 #: Boundary loops centred this far (m) beyond a shoulder joint's |x| are cuffs (`cuff_angle`).
 CUFF_MARGIN = 0.03
 #: A sleeve whose cuff centre is closer than this (m) to the shoulder joint is short cloth hanging from the
-#: shoulder seam (a T-pose short sleeve drooping), not a sleeve around a lowered arm; short sleeves (cuffs within
-#: ``SHORT_SLEEVE`` of the joint) read steeper than ``MAX_SHORT_ANGLE_DEG`` are drooping cloth too.
+#: shoulder seam (a T-pose short sleeve drooping), not a sleeve around a lowered arm.
 MIN_REACH = 0.11
+#: Sleeves whose cuffs are within this (m) of the shoulder joint are short (unless the caller says otherwise).
 SHORT_SLEEVE = 0.2
+#: Short sleeves are raised only when clearly A-pose: read at most this steep, and their cuffs cut slanted
+#: against the sleeve (the cuff plane's normal at least ``SLANT_DEG`` less steep than the sleeve's axis).
 MAX_SHORT_ANGLE_DEG = 65.0
+SLANT_DEG = 15.0
 #: Axes scoring at least this share of the best score form the plateau whose centre is the estimate.
 PLATEAU = 0.97
 
@@ -156,17 +159,23 @@ def sleeve_reach(mesh, fr=None) -> float | None:
     return float(np.mean(d)) if d else None
 
 
-def arm_pose(mesh, fr=None) -> tuple[float | None, str]:
+def arm_pose(mesh, fr=None, short: bool | None = None) -> tuple[float | None, str]:
     """(angle to raise the arms by, or None to leave them; why), for a garment in the canonical frame.
 
     `estimate_arm_angle` reads drooping short sleeves of a T-pose garment as lowered arms: cloth hanging from
-    the shoulder seam slopes down like an A-pose sleeve.  What tells them apart is where the cuffs are: a sleeve
-    around a lowered arm keeps its length from the shoulder joint, while cloth turning down about the shoulder
-    seam (above and outside the joint) swings its cuff in, next to the joint (measured: T-pose short sleeves of
-    12-16 cm drooped by 40-70 degrees bring their cuffs 0.03-0.10 m from the joint or inside the shoulder; A-pose
-    sleeves keep 0.12 m and more, the real A-pose t-shirt 0.15).  So sleeves are raised only when their cuffs
-    reach at least ``MIN_REACH`` from the joint, and short ones (``SHORT_SLEEVE``) only up to
-    ``MAX_SHORT_ANGLE_DEG`` (an A-pose lowers the arms 40-60 degrees; hanging cloth reads steeper).
+    the shoulder seam slopes down like an A-pose sleeve.  Two cues tell them apart:
+
+    * where the cuffs are: a sleeve around a lowered arm keeps its length from the shoulder joint, while cloth
+      turning down about the shoulder seam (above and outside the joint) swings its cuff in, next to the joint
+      (T-pose short sleeves of 12-17 cm drooped by 40-70 degrees: cuffs 0.03-0.10 m from the joint or inside the
+      shoulder; A-pose sleeves 0.12 m and more, the real A-pose t-shirt 0.15).  Sleeves reaching less than
+      ``MIN_REACH`` are left.
+    * how the cuffs are cut: a T-pose sleeve's hem is square to the horizontal sleeve and turns down with the
+      cloth (its normal as steep as the sleeve), while a short sleeve made for a lowered arm has its hem cut
+      slanted, closer to the body side (the real t-shirt: sleeve 49.5 degrees, cuffs 28).  Short sleeves
+      (``short``, default: cuffs within ``SHORT_SLEEVE`` of the joint) are raised only with cuffs slanted by
+      ``SLANT_DEG`` or more and read no steeper than ``MAX_SHORT_ANGLE_DEG`` (an A-pose lowers the arms 40-60
+      degrees; hanging cloth reads steeper).  Square-cut short sleeves turned down are ambiguous and stay.
     """
     from .frame import frame
 
@@ -181,9 +190,15 @@ def arm_pose(mesh, fr=None) -> tuple[float | None, str]:
         where = "no cuff past the shoulder" if reach is None else f"cuffs {reach:.2f} m from the shoulder joint"
         return None, (f"T-pose kept: the sleeves slope {angle:.1f} deg down but {where}, so they are short cloth "
                       "drooping from the shoulder seam, not lowered arms")
-    if reach < SHORT_SLEEVE and angle > MAX_SHORT_ANGLE_DEG:
-        return None, (f"T-pose kept: short sleeves ({reach:.2f} m) hanging {angle:.1f} deg down, steeper than an "
-                      "A-pose: drooping cloth")
+    if (reach < SHORT_SLEEVE) if short is None else short:
+        cuffs = cuff_angle(mesh, fr)
+        if angle > MAX_SHORT_ANGLE_DEG:
+            return None, (f"T-pose kept: short sleeves hanging {angle:.1f} deg down, steeper than an A-pose: "
+                          "drooping cloth")
+        if cuffs is None or cuffs > angle - SLANT_DEG:
+            return None, (f"T-pose kept: short sleeves sloping {angle:.1f} deg down with square-cut cuffs "
+                          f"({'none found' if cuffs is None else f'{cuffs:.1f} deg'}): a T-pose sleeve drooping, "
+                          "not clearly an A-pose")
     return angle, f"arms raised from {angle:.1f} deg below horizontal to the T-pose"
 
 
