@@ -52,7 +52,7 @@ def space_for(cfg):
     from wordrobe_lite.latent.models import GarmentUDF
 
     torch.manual_seed(0)
-    model = GarmentUDF.from_config(cfg).eval()
+    model = GarmentUDF(cfg).eval()
     for m in model.modules():  # non-trivial BatchNorm statistics and CBN conditioning, as after training
         if isinstance(m, torch.nn.BatchNorm1d):
             m.running_mean.normal_(0, 0.5)
@@ -93,7 +93,6 @@ def throughput(space, n: int, folded: bool) -> float:
 
 
 def main(argv=None) -> None:
-    import numpy as np
     import torch
 
     from wordrobe_lite.config import LatentConfig

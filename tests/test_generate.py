@@ -84,6 +84,16 @@ def test_generate_writes_loadable_files(first, tmp_path):
     assert len(obj.faces) == len(res.mesh.faces) and obj.visual.uv.shape == (len(obj.vertices), 2)
     assert obj.visual.material.image.size == (TEX, TEX)
     assert "map_Kd texture.png" in (out / "garment.mtl").read_text()
+    # welded: loaded without merging (the file's own v order), the garment has the pieces and openings of the
+    # mesh it was made from, not one piece per UV chart
+    from wordrobe_lite.geometry.topology import boundary_loops, n_components
+
+    raw = trimesh.load(out / "garment.obj", process=False, maintain_order=True, force="mesh")
+    rep = json.loads((out / "report.json").read_text())
+    assert len(raw.vertices) == rep["export"]["welded_vertices"] < rep["export"]["uv_vertices"]
+    assert n_components(raw) == rep["export"]["pieces"] == rep["mesh"]["components"]
+    assert len(boundary_loops(raw)) == rep["export"]["openings"] == rep["mesh"]["boundary_loops"]
+    assert rep["texture"]["n_charts"] <= 8 and rep["texture"]["uv_distortion"]["flipped"] < 0.01
     # GLB: a glTF viewer's view of it
     glb = trimesh.load(out / "garment.glb")
     geom = list(glb.geometry.values()) if isinstance(glb, trimesh.Scene) else [glb]
@@ -144,7 +154,7 @@ def test_geometry_and_texture_prompts_split_shape_and_texture(preloaded, models,
 
 def test_sketch_gives_the_shape_and_the_prompt_the_texture(models):
     res = G.generate("blue denim", sketch=SKETCH, resolution=RES, models=models, texture_resolution=TEX)
-    from wordrobe_lite.text.images import load_image
+    from wordrobe_lite.text.embedders.images import load_image
 
     t2g = models.garment
     assert np.allclose(res.latent, t2g.mapping(t2g.embed_picture(load_image(SKETCH))[None])[0])
@@ -271,3 +281,25 @@ def test_models_and_requests_are_checked(models):
                                                                            G.TEXTURE_RESOLUTION)
     req, pic = G.check_request(None, "a skirt", "red plaid")
     assert pic is None and req.title == "shape: a skirt | texture: red plaid"
+
+
+def test_prepare_geometry_closes_pinholes_but_no_opening(fakes):
+    """A decoded UDF that misses zero over a few cm leaves a pinhole; the garment keeps its real openings."""
+    tube = fakes.tube().subdivide().subdivide()
+    c = tube.triangles_center
+    # punch a pinhole of about 3 cm through the side of the tube (radius 0.11-0.16 m: openings ~0.7-1.0 m)
+    hole = np.linalg.norm(c - (0.0, 1.1, c[:, 2].max()), axis=1) < 0.015
+    punched = trimesh.Trimesh(tube.vertices, tube.faces[~hole], process=False)
+    from wordrobe_lite.geometry.topology import boundary_loops
+
+    assert len(boundary_loops(punched)) == 3
+    out, info = G.prepare_geometry(punched, None)
+    assert info["holes_filled"] == 1 and len(boundary_loops(out)) == 2
+    assert abs(out.area - tube.area) / tube.area < 0.01
+    # the fan follows the winding: the filled surface stays consistently oriented (every edge shared twice
+    # is traversed once each way)
+    e = np.asarray(out.faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    assert len({tuple(x) for x in e.tolist()}) == len(e)
+    # the tube's own openings are never closed
+    out2, info2 = G.prepare_geometry(tube, None)
+    assert info2["holes_filled"] == 0 and len(boundary_loops(out2)) == 2

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from wordrobe_lite.garments import CATEGORIES, generate, io
+from wordrobe_lite.garments import CATEGORIES, build_garment, io
 from wordrobe_lite.garments.frame import frame
 from wordrobe_lite.garments.kind import NoKind, NotAGarment, classify
 from wordrobe_lite.garments.params import FEATURES
@@ -77,7 +77,7 @@ def test_real_garments_are_read_by_their_shape_not_their_name(real_garments_dir,
 def test_procedural_garments_are_read_and_placed_by_their_shape(category):
     """Every category, on a new seed, moved by a random shift: kind, sleeves, hood and front opening are found,
     the garment goes back within a few cm of where the builder made it, and its T-pose sleeves stay."""
-    g = generate(category, 2027)
+    g = build_garment(category, 2027)
     ft = FEATURES[category]
     shape = classify(g.mesh)
     assert (shape.kind, shape.sleeves != "none", shape.hood, shape.front_open) == \
@@ -107,7 +107,7 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     the builder's frame and placed by --frame auto."""
     rng = np.random.default_rng(seed)
     sleeve, angle = float(rng.uniform(0.22, 0.3)), float(rng.uniform(40, 70))
-    tee = generate("tee", seed, overrides={"sleeve_length": sleeve}).mesh
+    tee = build_garment("tee", seed, overrides={"sleeve_length": sleeve}).mesh
     drooped = tee.copy()
     drooped.vertices = droop(tee.vertices, angle)
     out, rep = io.align_to_canonical(drooped, frame="canonical", units="m")
@@ -121,7 +121,7 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     # the same tee built in an A-pose has square-cut cuffs turned down with the sleeve, just as drooped: left too
     # (short sleeves are raised only when clearly A-pose: `pose.arm_pose`); with long sleeves it is raised
     for sleeve in (sleeve, 0.8):
-        posed = generate("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=45).mesh
+        posed = build_garment("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=45).mesh
         _, rep = io.align_to_canonical(posed, frame="canonical", units="m")
         if sleeve < 0.5:
             assert rep["arm_angle_deg"] is None and "square-cut" in rep["pose"], rep["pose"]

@@ -11,9 +11,10 @@ import pytest
 import torch
 
 from wordrobe_lite.config import EmbedderConfig
-from wordrobe_lite.text import lit
-from wordrobe_lite.text.embedder import EmbedderMismatch, check_identity, load_embedder
-from wordrobe_lite.text.minilm_lit import DEFAULT_ASSET, MiniLMLiT
+from wordrobe_lite.text.embedders import lit
+from wordrobe_lite.text.embedders.base import EmbedderMismatch, check_identity
+from wordrobe_lite.text.embedders.factory import load_embedder
+from wordrobe_lite.text.embedders.minilm_lit import DEFAULT_ASSET, MiniLMLiT
 
 TINY = EmbedderConfig.tiny()
 
@@ -110,7 +111,7 @@ def test_identity_is_checked_with_a_clear_error(tiny_embedder):
 
 
 def test_tiny_training_lowers_the_loss_and_retrieves_above_chance(tiny_run, tiny_embedder):
-    from wordrobe_lite.text.retrieval import evaluate_embedder
+    from wordrobe_lite.text.embedders.retrieval import evaluate_embedder
 
     ckpt = lit.read_checkpoint(tiny_run)
     losses = [r["loss"] for r in ckpt["history"]]
@@ -156,7 +157,7 @@ def test_resume_gives_the_uninterrupted_weights(tiny_run, tmp_path):
 
 
 def test_exported_model_file_is_small_and_loads_the_same(tiny_run, tiny_embedder, tmp_path):
-    from wordrobe_lite.text.minilm_lit import export_asset
+    from wordrobe_lite.text.embedders.minilm_lit import export_asset
 
     path = export_asset(tiny_run, tmp_path / "emb.pt")
     emb = load_embedder("minilm-lit", weights=path)
@@ -169,7 +170,7 @@ def test_exported_model_file_is_small_and_loads_the_same(tiny_run, tiny_embedder
 
 def test_clip_backend_loads_offline_and_embeds(tiny_clip, tmp_path, monkeypatch):
     pytest.importorskip("transformers")
-    from wordrobe_lite.text.clip import ENV_CLIP_MODEL, ClipWeightsNotFound
+    from wordrobe_lite.text.embedders.clip import ENV_CLIP_MODEL, ClipWeightsNotFound
 
     monkeypatch.delenv(ENV_CLIP_MODEL, raising=False)
     monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "empty_cache"))
@@ -199,8 +200,8 @@ def test_clip_backend_loads_offline_and_embeds(tiny_clip, tmp_path, monkeypatch)
 
 def test_onnx_image_tower_matches_torch(tiny_embedder, tmp_path):
     pytest.importorskip("onnxruntime")
-    from wordrobe_lite.text.minilm_lit import export_image_tower_onnx
-    from wordrobe_lite.text.onnx_export import onnx_parity, onnx_session
+    from wordrobe_lite.text.embedders.minilm_lit import export_image_tower_onnx
+    from wordrobe_lite.text.embedders.onnx_export import onnx_parity, onnx_session
 
     path = export_image_tower_onnx(tiny_embedder, tmp_path / "image_tower.onnx")
     sess = onnx_session(path)
@@ -218,7 +219,7 @@ def test_onnx_image_tower_matches_torch(tiny_embedder, tmp_path):
 
 
 def test_texture_prompts_are_understood_by_the_texture_generator():
-    from wordrobe_lite.text.renders import sample_texture_prompt
+    from wordrobe_lite.text.embedders.renders import sample_texture_prompt
     from wordrobe_lite.texture.generators.prompt import parse_prompt
 
     rng = np.random.default_rng(0)
@@ -229,10 +230,10 @@ def test_texture_prompts_are_understood_by_the_texture_generator():
 
 
 def test_photos_and_sketches_look_like_their_kind():
-    from wordrobe_lite.garments import generate
-    from wordrobe_lite.text.renders import photo, random_view, sketch
+    from wordrobe_lite.garments import build_garment
+    from wordrobe_lite.text.embedders.renders import photo, random_view, sketch
 
-    g = generate("skirt_4_panels", 3)
+    g = build_garment("skirt_4_panels", 3)
     rng = np.random.default_rng(1)
     ph = photo(g.mesh, "red cotton", random_view(rng, "photo", tight_share=1.0), size=64)
     sk = sketch(g.mesh, random_view(rng, "sketch", tight_share=1.0), rng, size=64)
@@ -259,14 +260,14 @@ def test_cli_train_and_evaluate_embedder(tiny_run, tmp_path, capsys):
 
 @pytest.mark.skipif(not DEFAULT_ASSET.is_file(), reason="shipped embedder weights not built yet")
 def test_shipped_embedder_finds_the_garment_a_prompt_names():
-    from wordrobe_lite.garments import generate
-    from wordrobe_lite.text.renders import photo
+    from wordrobe_lite.garments import build_garment
+    from wordrobe_lite.text.embedders.renders import photo
 
     emb = load_embedder()
     assert emb.identity()["name"] == "minilm-lit" and emb.centred and DEFAULT_ASSET.stat().st_size < 8_000_000
     cats = {"skirt_4_panels": "a navy blue skirt", "tee": "a navy blue t-shirt",
             "pants_straight_sides": "a pair of navy blue trousers", "jacket_hood": "a navy blue hooded jacket"}
     view = {"azimuth": 0.0, "elevation": 5.0, "framing": "tight"}
-    images = [photo(generate(c, 777).mesh, "navy blue cotton", view, size=emb.image_size) for c in cats]
+    images = [photo(build_garment(c, 777).mesh, "navy blue cotton", view, size=emb.image_size) for c in cats]
     sim = emb.embed_text(list(cats.values())) @ emb.embed_image(images).T
     assert (sim.argmax(dim=1) == torch.arange(len(cats))).float().mean() >= 0.75

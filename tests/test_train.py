@@ -186,7 +186,7 @@ def test_run_folder_errors(data_dir, tmp_path):
     with pytest.raises(ValueError, match="coarse stage is complete"):
         train_latent(data_dir, tmp_path / "run", cfg, stage="fine", progress=False)
     train_latent(data_dir, tmp_path / "run", cfg, progress=False)
-    with pytest.raises(ValueError, match="already holds a training run"):
+    with pytest.raises(ValueError, match="already holds a latent run"):
         train_latent(data_dir, tmp_path / "run", cfg, progress=False)
     with pytest.raises(ValueError, match="grid_width: checkpoint 32 vs now 16"):
         train_latent(data_dir, tmp_path / "run", dataclasses.replace(cfg, grid_width=16), resume=True,
@@ -260,15 +260,15 @@ def test_torchrun_path_two_cpu_processes(data_dir, tmp_path):
 
 
 def test_learning_rate_schedule_is_a_pure_function_of_the_step():
-    from wordrobe_lite.latent.train import learning_rate
+    from wordrobe_lite.runs import learning_rate
 
     cfg = dataclasses.replace(TINY, lr=1e-3, lr_final=0.1, lr_schedule="cosine")
-    lrs = [learning_rate(cfg, s, 50) for s in range(50)]
+    # a stage of 50 steps as `train_latent` schedules it: cosine down to lr * lr_final at its last step
+    lrs = [learning_rate(s, cfg.lr, 49, 0, cfg.lr_final, cfg.lr_schedule) for s in range(50)]
     assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(1e-4)
     assert all(a >= b for a, b in zip(lrs, lrs[1:]))                  # decays monotonically
     assert lrs[25] == pytest.approx(1e-4 + 0.9e-3 * 0.5 * (1 + math.cos(math.pi * 25 / 49)))
-    flat = dataclasses.replace(cfg, lr_schedule="constant")
-    assert {learning_rate(flat, s, 50) for s in range(50)} == {1e-3}
+    assert {learning_rate(s, cfg.lr, 49, 0, cfg.lr_final, "constant") for s in range(50)} == {1e-3}
     with pytest.raises(ValueError, match="lr_schedule"):
         (dataclasses.replace(cfg, lr_schedule="linear"))
     with pytest.raises(ValueError, match="lr_final"):
@@ -325,7 +325,7 @@ def test_hard_negatives_lie_on_other_garments_with_this_garments_exact_udf(data_
     """Hard negatives: extra queries on the OTHER garments' surfaces, labelled with this garment's exact (clipped)
     UDF and gradient, the same for the same seed (they carve ghost parts of other garments away)."""
     from wordrobe_lite.data.dataset import open_dataset
-    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.udf import unsigned_distance
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.latent.train import TrainSet
 
@@ -353,7 +353,7 @@ def test_mined_negatives_are_where_the_model_predicts_surface_with_this_garments
     """Mined negatives: of a uniform pool, the points with the smallest UDF the model predicts under this garment's
     code, labelled with this garment's exact (clipped) UDF; the model's BatchNorm statistics stay as they were."""
     from wordrobe_lite.data.dataset import open_dataset
-    from wordrobe_lite.data.udf import unsigned_distance
+    from wordrobe_lite.geometry.udf import unsigned_distance
     from wordrobe_lite.geometry.mesh import to_network_mesh
     from wordrobe_lite.latent.models import GarmentUDF, logits_to_udf
     from wordrobe_lite.latent.train import TrainSet
@@ -361,7 +361,7 @@ def test_mined_negatives_are_where_the_model_predicts_surface_with_this_garments
     torch.manual_seed(0)
     cfg = dataclasses.replace(TINY, queries_per_garment=100, hard_negatives=0, mined_negatives=30, mined_pool=600)
     ts = TrainSet(data_dir, cfg)
-    model = GarmentUDF.from_config(cfg).train()
+    model = GarmentUDF(cfg).train()
     before = _state(model)
     b = ts.batch([0, 1, 2], "coarse", seed=0, epoch=0)
     m = ts.add_mined_negatives(model, b, [0, 1, 2], "coarse", seed=0, epoch=0)

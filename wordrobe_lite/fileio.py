@@ -14,11 +14,16 @@ from __future__ import annotations
 import io
 import json
 import os
+import shutil
 import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+import trimesh
+from PIL import Image
+
+from .geometry.mesh import load_mesh
 
 #: Decimal places of OBJ vertex coordinates; `round_for_obj` rounds a mesh the same way before use.
 OBJ_DECIMALS = 6
@@ -50,8 +55,6 @@ def replace_dir(tmp: str | os.PathLike, out: str | os.PathLike) -> Path:
     A non-empty ``out`` is first moved aside and deleted only after the rename; if the rename fails it is put
     back, so ``out`` is never left half-written or lost.  An empty ``out`` folder is simply replaced.
     """
-    import shutil
-
     tmp, out = Path(tmp), Path(out)
     old = None
     try:
@@ -109,8 +112,6 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 def png_bytes(image) -> bytes:
     """PNG encoding of an (H, W), (H, W, 3) or (H, W, 4) uint8 array or PIL image (no timestamps)."""
-    from PIL import Image
-
     img = image if isinstance(image, Image.Image) else Image.fromarray(np.asarray(image, dtype=np.uint8))
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=False)
@@ -168,50 +169,8 @@ def read_obj(path: str | os.PathLike):
     An empty OBJ (a decode that found no surface) gives an empty mesh; anything else goes through
     `wordrobe_lite.geometry.mesh.load_mesh` (``merge_seams=False``).
     """
-    import trimesh
-
     path = Path(path)
     if path.is_file() and path.suffix.lower() == ".obj" and not any(
             line.startswith("f ") for line in path.read_text(encoding="ascii", errors="replace").splitlines()):
         return trimesh.Trimesh()
-    from .geometry.mesh import load_mesh
-
     return load_mesh(path, merge_seams=False)
-
-
-def read_run_checkpoint(path, fmt: str, version: int, what: str, train_command: str) -> dict:
-    """Load a training run's ``checkpoint.pt`` (``path``: the run folder or the file), checking its ``format`` and
-    ``version``; errors name ``what`` the run is (e.g. "mapping") and the ``train_command`` that makes one."""
-    import torch
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.pt"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found; train one first (`{train_command}`)")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable {what} checkpoint ({exc}); delete it and retrain") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != fmt:
-        raise ValueError(f"{path} is not a wordrobe_lite {what} checkpoint")
-    if ckpt.get("version") != version:
-        raise ValueError(f"{path} has checkpoint version {ckpt.get('version')}; this wordrobe_lite reads {version}")
-    return ckpt
-
-
-def save_run(out, state: dict, plot=None) -> None:
-    """Write a training run atomically: ``checkpoint.pt`` (``state``), ``metrics.jsonl`` (``state["history"]``, one
-    JSON record a line) and, with ``plot(history, path)``, ``loss_curve.png``."""
-    import io
-
-    import torch
-
-    out = Path(out)
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    atomic_write_bytes(out / "checkpoint.pt", buf.getvalue())
-    lines = "".join(json.dumps(r, sort_keys=True) + "\n" for r in state["history"])
-    atomic_write_bytes(out / "metrics.jsonl", lines.encode("utf-8"))
-    if plot is not None:
-        plot(state["history"], out / "loss_curve.png")

@@ -4,7 +4,7 @@
     >>> res = generate("a red and white striped long-sleeve t-shirt", seed=0)
     >>> res.write("out/tee")      # garment.obj/.mtl + texture.png, garment.glb, preview.png, latent.npz, report.json
 
-WordRobe (Srivastava et al., CVPR 2024) end to end on a CPU: the prompt's text embedding (or a sketch's image
+WordRobe (Srivastava et al., ECCV 2024) end to end on a CPU: the prompt's text embedding (or a sketch's image
 embedding) -> ``MLP_map`` -> a garment latent (§3.2) -> the decoded UDF -> an open mesh (MeshUDF) -> a UV atlas ->
 the view-composited texture (§3.3: front | mirrored back depth in one generator call, projected into the atlas,
 the few unseen texels inpainted over the surface).  Steps:
@@ -25,8 +25,9 @@ the few unseen texels inpainted over the surface).  Steps:
 6. **export** (`Result.write`): the files below, written into a temporary folder beside ``out`` and renamed into
    place at the end (nothing half-written; an existing non-empty ``out`` is replaced only with ``overwrite``).
 
-Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres, one UV per vertex), ``garment.glb``
-(binary glTF, texture embedded), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
+Files: ``garment.obj`` + ``garment.mtl`` + ``texture.png`` (canonical metres; welded: one ``v`` per surface point
+and ``f v/vt``, so it loads as one piece, ready for a cloth simulator), ``garment.glb`` (binary glTF, texture
+embedded, split at the UV seams as glTF needs, with each vertex's garment.obj index in ``_WELD_INDEX``), ``preview.png`` (front, back and a 3/4 view, lit and textured, rendered by the
 numpy rasteriser of the texturing code: no GL needed), ``latent.npz`` (``latent`` and the embedding ``psi`` it was
 mapped from: what ``wordrobe edit`` continues from) and ``report.json`` (prompts, seed, resolutions, identities of
 the embedder, mapping, latent model and texture generator, timings per step in seconds, mesh statistics).  The
@@ -40,16 +41,31 @@ does): spinning OpenMP threads made the decode step 7x slower there (`wordrobe_l
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+import unicodedata
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
+import trimesh
+from PIL import Image, ImageDraw
+from tqdm.auto import tqdm
 
-from . import fileio
-from .texture.raster import render_textured  # noqa: F401  (the preview renderer; was defined here)
+from . import __version__, fileio
+from .config import TextureConfig
+from .fileio import json_bytes, npz_bytes, png_bytes
+from .geometry.mesh import clean, compact, face_areas
+from .geometry.topology import boundary_loops, face_components, fill_small_holes, n_components
+from .prompts import check_prompt
+from .text.garment import Text2Garment, check_out as _check
+from .text.embedders.images import load_image, square_resize, to_rgb
+from .texture.export import export_summary, glb_bytes, mtl_text, obj_text
+from .texture.pipeline import resolve_generator, texture_mesh
+from .texture.preview import render_textured
 
 #: Texture size (texels) of generated garments; `wordrobe texture` keeps its 1024 default.
 TEXTURE_RESOLUTION = 512
@@ -60,6 +76,9 @@ SIMPLIFY_FACES = 6000
 PACK = "xatlas"
 #: Connected components with less than this share of the surface area are dropped (MeshUDF specks).
 MIN_COMPONENT_SHARE = 0.005
+#: Boundary loops shorter than this (metres) are pinholes of the decoded UDF and are closed (`prepare_geometry`):
+#: the shortest real opening of the procedural training garments (a jumpsuit's sleeve end) is 0.35 m.
+HOLE_MAX_M = 0.3
 #: Meshing resolutions accepted (cells along the cube side); above 512 a decode takes many minutes on a CPU.
 RESOLUTION_RANGE = (8, 512)
 #: Preview views: (label, azimuth degrees, elevation degrees); azimuth 0 is the front, 90 the garment's left.
@@ -83,8 +102,6 @@ class Models:
 
     def identities(self) -> dict:
         """JSON-able identities of every model used (report.json's ``models``)."""
-        from . import __version__
-
         t2g = self.garment
         return {"embedder": t2g.embedder.identity(), "mapping": t2g.mapping.identity(),
                 "latent_model": dict(t2g.latent_id), "texture_generator": generator_identity(self.generator),
@@ -93,8 +110,6 @@ class Models:
 
 def generator_identity(gen) -> dict:
     """Name and settings of a texture generator (ControlNet: its weight folders and sampler settings)."""
-    from . import __version__
-
     name = str(getattr(gen, "name", type(gen).__name__))
     out = {"name": name}
     if name == "procedural":
@@ -121,9 +136,6 @@ def load_models(backend="procedural", embedder: str | None = None, mapping=None,
 
     The generator comes first: ControlNet without local weights fails in a moment (FileNotFoundError naming where
     it looked), before the text tower loads.  Nothing is downloaded."""
-    from .text.garment import Text2Garment
-    from .texture.pipeline import resolve_generator
-
     check_backend(backend)
     try:
         gen = resolve_generator(backend)
@@ -144,8 +156,6 @@ def _models_for(models, backend, embedder) -> Models:
         if not hasattr(models, "embed_prompt"):
             raise ValueError(f"models must be wordrobe_lite.generation.Models or a Text2Garment, got "
                              f"{type(models).__name__}")
-        from .texture.pipeline import resolve_generator
-
         gen = resolve_generator(backend)
         models = Models(models, gen, str(getattr(gen, "name", "custom")))
     elif hasattr(backend, "generate"):
@@ -179,8 +189,6 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
     """`Request` and the sketch picture (or None), or a ValueError / FileNotFoundError saying what is wrong.
 
     Cheap: nothing is loaded except the sketch image, so the CLI checks every input before the models."""
-    from .text.garment import check_prompt
-
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
         raise ValueError(f"the seed must be a non-negative integer, got {seed!r}")
     for name, val, (lo, hi) in (("resolution", resolution, RESOLUTION_RANGE),
@@ -196,8 +204,6 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
         raise ValueError("no prompt: give PROMPT, or both a texture prompt and a geometry prompt (or a sketch)")
     picture, sketch_path, sketch_name = None, None, None
     if sketch is not None:
-        from .text.images import load_image, to_rgb
-
         if isinstance(sketch, (str, os.PathLike)):
             picture, sketch_path, sketch_name = load_image(sketch), str(Path(sketch).resolve()), Path(sketch).name
         else:   # an (H, W, 3) array or a PIL image
@@ -214,13 +220,8 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
 # ------------------------------------------------------------------------------------------------------ geometry
 def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: float = MIN_COMPONENT_SHARE):
     """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
-    ``min_share`` of the area dropped, quadric-decimated towards ``max_faces`` faces (None: not decimated)
-    with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
-    import trimesh
-
-    from .geometry.mesh import clean, compact, face_areas
-    from .geometry.topology import face_components
-
+    ``min_share`` of the area dropped, pinholes (boundary loops under `HOLE_MAX_M`) closed, quadric-decimated
+    towards ``max_faces`` faces (None: not decimated) with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
     m = clean(mesh, height=1e-10)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
     info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
@@ -232,9 +233,8 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
     info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
     if not keep.all():
         v, f = compact(v, f[keep[comp]])
+    v, f, info["holes_filled"] = fill_small_holes(v, f, HOLE_MAX_M)
     if max_faces is not None and len(f) > int(max_faces):
-        import fast_simplification
-
         # Garland-Heckbert quadric collapses; preserve_border keeps the open garment boundaries untouched
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
                                             preserve_border=True)
@@ -246,8 +246,6 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
 
 def mesh_statistics(mesh) -> dict:
     """Faces, vertices, boundary loops (count and lengths, metres), area (m^2), components, watertight."""
-    from .geometry.topology import boundary_loops, n_components
-
     v = np.asarray(mesh.vertices, np.float64)
     loops = boundary_loops(mesh)
     lengths = [float(np.linalg.norm(v[lp] - v[np.roll(lp, -1)], axis=1).sum()) for lp in loops]
@@ -259,8 +257,6 @@ def mesh_statistics(mesh) -> dict:
 
 # ------------------------------------------------------------------------------------------------------ preview
 def _label(canvas, xy, text, fill=(0, 0, 0)):
-    from PIL import ImageDraw
-
     ImageDraw.Draw(canvas).text(xy, str(text).encode("ascii", "replace").decode(), fill=fill)
 
 
@@ -296,13 +292,9 @@ class Result:
 
     def preview(self, size: int = 256) -> np.ndarray:
         """preview.png: [sketch |] front | back | 3/4 under a one-line title."""
-        from PIL import Image
-
         panels = list(self.views(size))
         names = [n for n, _, _ in PREVIEW_VIEWS]
         if self.picture is not None:
-            from .text.images import square_resize
-
             panels.insert(0, square_resize(self.picture, size))
             names.insert(0, "sketch")
         strip = Image.fromarray(np.concatenate(panels, axis=1))
@@ -316,14 +308,11 @@ class Result:
 
     def files(self) -> dict:
         """{name: bytes} of every file except report.json, and the seconds it took (the "export" step)."""
-        from .fileio import npz_bytes, png_bytes
-        from .texture.export import mtl_text, obj_text
-
         t = time.perf_counter()
         m = self.mesh
         files = {"garment.obj": obj_text(m.vertices, m.faces, m.visual.uv).encode(),
                  "garment.mtl": mtl_text().encode(), "texture.png": png_bytes(self.texture),
-                 "garment.glb": m.export(file_type="glb"), "preview.png": png_bytes(self.preview())}
+                 "garment.glb": glb_bytes(m), "preview.png": png_bytes(self.preview())}
         arrays = {"latent": np.asarray(self.latent, np.float64)}
         if self.psi is not None:
             arrays["psi"] = np.asarray(self.psi, np.float64)
@@ -335,12 +324,10 @@ class Result:
         timings["export"] = round(export_s, 4)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         self.report["timings"] = timings
-        return {**self.report, "files": list(FILES)}
+        return {**self.report, "export": export_summary(self.mesh.vertices, self.mesh.faces), "files": list(FILES)}
 
     def write(self, out, overwrite: bool = False) -> Path:
         """Write the garment's files (module docstring) into ``out`` all at once; returns ``out``."""
-        from .fileio import json_bytes
-
         files, export_s = self.files()
         files["report.json"] = json_bytes(self._finish_report(export_s))
         with Commit(out, overwrite) as tmp:
@@ -353,8 +340,6 @@ class Result:
 def check_out(out, overwrite: bool = False) -> Path:
     """``out`` as a Path, or an error naming why it cannot be written: a non-empty folder without
     ``overwrite`` (FileExistsError), a file in the way, or a parent that is not a writable folder (OSError)."""
-    from .text.garment import check_out as _check
-
     out = _check(out, overwrite)
     probe = out.parent if str(out.parent) else Path(".")
     while not probe.exists():
@@ -416,19 +401,14 @@ class Commit:
 
 # ----------------------------------------------------------------------------------------------------- generate
 #: What report.json's ``texture`` keeps of the texturing report.
-TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason",
+TEXTURE_REPORT_KEYS = ("method", "backend", "understood", "ignored", "n_charts", "uv_reason", "uv_distortion",
                        "coverage_before_inpainting", "coverage_after_inpainting", "coverage_well_seen", "seam",
                        "cross_view_consistency")
 
 
 def texture_geometry(geometry, prompt: str, generator, resolution: int, seed: int = 0):
     """``(TextureResult, TextureConfig)``: the composite texture of a generated (decoded, cleaned) mesh, with the
-    settings of `generate` (used by the studio too)."""
-    from dataclasses import replace
-
-    from .config import TextureConfig
-    from .texture.pipeline import texture_mesh
-
+    settings of `generate` (`build_result` textures every garment with it)."""
     # the composite needs no more pixels per view than the texture has texels (512: the generator's own size)
     cfg = replace(TextureConfig.default(), view_size=min(TextureConfig.default().view_size, resolution))
     tex = texture_mesh(geometry, prompt, backend=generator, method="composite", resolution=resolution, seed=seed,
@@ -450,8 +430,6 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     ``embedder`` must then agree with them); None loads the shipped ones.  ``simplify_faces`` None keeps the
     decoded mesh as it is.  Same inputs give the same result.
     """
-    from tqdm.auto import tqdm
-
     req, picture = check_request(prompt, geometry_prompt, texture_prompt, sketch, seed, resolution,
                                  texture_resolution)
     check_backend(backend)
@@ -478,36 +456,54 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = tick("decode", t)
     geometry, simp = prepare_geometry(decoded, simplify_faces)
     t = tick("simplify", t)
-    tex, cfg = texture_geometry(geometry, req.texture_prompt, models.generator, req.texture_resolution, req.seed)
+    origin = {"kind": "generate", "title": req.title, "prompt": req.prompt, "geometry_prompt": req.geometry_prompt,
+              "sketch": req.sketch, "backend": models.backend, "models": models.identities(),
+              "models_load_s": round(load_s, 4)}
+    res = build_result(geometry, decoded, z, psi, req.texture_prompt, models.generator, origin, seed=req.seed,
+                       resolution=req.resolution, texture_resolution=req.texture_resolution, simplify=simp,
+                       simplify_faces=simplify_faces, timings=timings, picture=picture)
     bar.update(1)
     bar.close()
-    for k, v in tex.timings.items():
-        if k != "total":
-            timings[k] = round(v, 4)
+    return res
+
+
+def build_result(geometry, decoded, z, psi, texture_prompt: str, generator, origin: dict, *, seed: int,
+                 resolution: int, texture_resolution: int, simplify: dict, simplify_faces: int | None,
+                 timings: dict, picture=None) -> Result:
+    """The `Result` of a decoded garment: ``geometry`` (cleaned and decimated from ``decoded``) textured with
+    ``texture_prompt`` (`texture_geometry`), and its report.  `generate` and the studio both build garments here.
+
+    ``origin``: what made the garment, ``kind``, ``title``, ``prompt``, ``geometry_prompt``, ``sketch``,
+    ``backend``, ``models`` and ``models_load_s`` (and ``studio``, the operation that made it, if any);
+    ``simplify``: what `prepare_geometry` did; ``timings``: the steps before texturing (the texturing steps and
+    the total are added)."""
+    tex, cfg = texture_geometry(geometry, texture_prompt, generator, texture_resolution, seed)
+    timings = {**timings, **{k: round(v, 4) for k, v in tex.timings.items() if k != "total"}}
     timings["total"] = round(sum(timings.values()), 4)
     tr = tex.report()
+    z = np.asarray(z, np.float64)
     report = {
-        "kind": "generate", "title": req.title, "prompt": req.prompt,
-        "geometry_prompt": req.geometry_prompt, "texture_prompt": req.texture_prompt, "sketch": req.sketch,
-        "seed": req.seed, "resolution": req.resolution, "texture_resolution": req.texture_resolution,
+        "kind": origin["kind"], "title": origin["title"], "prompt": origin["prompt"],
+        "geometry_prompt": origin["geometry_prompt"], "texture_prompt": texture_prompt, "sketch": origin["sketch"],
+        "seed": int(seed), "resolution": int(resolution), "texture_resolution": int(texture_resolution),
         "composite_size": [int(cfg.view_size), 2 * int(cfg.view_size)],
-        "backend": models.backend, "models": models.identities(),
+        "backend": origin["backend"], "models": origin["models"],
         "mesh": {**mesh_statistics(geometry), "textured_vertices": int(len(tex.mesh.vertices)),
-                 "simplify": {**simp, "max_faces": None if simplify_faces is None else int(simplify_faces),
+                 "simplify": {**simplify, "max_faces": None if simplify_faces is None else int(simplify_faces),
                               "min_component_share": MIN_COMPONENT_SHARE}},
         "texture": {k: tr[k] for k in TEXTURE_REPORT_KEYS},
         "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
-        "timings": timings, "models_load_s": round(load_s, 4),
+        "timings": timings, "models_load_s": origin["models_load_s"],
     }
-    return Result(tex.mesh, tex.texture, z, report, psi=np.asarray(psi, np.float64), geometry=geometry,
-                  decoded=decoded, picture=picture)
+    if "studio" in origin:
+        report["studio"] = origin["studio"]
+    return Result(tex.mesh, tex.texture, z, report, psi=None if psi is None else np.asarray(psi, np.float64),
+                  geometry=geometry, decoded=decoded, picture=picture)
 
 
 # ------------------------------------------------------------------------------------------------------- batch
 def contact_sheet(results, size: int = 160, ncols: int | None = None, labels=None) -> np.ndarray:
     """A grid of front | 3/4 views, one cell per result, labelled with its number and title."""
-    from PIL import Image
-
     results = list(results)
     if not results:
         raise ValueError("a contact sheet needs at least one garment")
@@ -528,8 +524,6 @@ def contact_sheet(results, size: int = 160, ncols: int | None = None, labels=Non
 def read_prompts(path) -> list[str]:
     """The prompts of a text file, one per line (blank lines and lines starting with # are skipped), each
     checked; ValueError naming the line of a bad one."""
-    from .text.garment import check_prompt
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"--prompts {path} does not exist")
@@ -552,9 +546,6 @@ def read_prompts(path) -> list[str]:
 
 def slug(text: str, n: int = 40) -> str:
     """A file-name-safe short form of a prompt: lower-case ASCII letters and digits joined by '-'."""
-    import re
-    import unicodedata
-
     t = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode().lower()
     t = re.sub(r"[^a-z0-9]+", "-", t).strip("-")
     return t[:n].rstrip("-") or "garment"

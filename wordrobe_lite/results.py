@@ -1,6 +1,6 @@
 """The paper's tables next to ours: read the committed results, check the paper's claims, plot them (notebook 05).
 
-WordRobe (Srivastava et al., CVPR 2024) reports its numbers on CLOTH3D and on the Korosteleva & Lee garments with
+WordRobe (Srivastava et al., ECCV 2024) reports its numbers on CLOTH3D and on the Korosteleva & Lee garments with
 a GPU budget, Stable Diffusion + ControlNet and real CLIP; ours come from procedural garments, a 2-core CPU budget, a
 procedural texture generator and a LiT-style embedder.  The digits cannot be compared, so every table here compares
 **orderings**: each claim of the paper ("the two-stage training reconstructs better than the single-stage Ours*") is
@@ -17,6 +17,8 @@ import json
 from pathlib import Path
 
 import numpy as np
+
+from .geometry.mesh import sample_surface
 
 #: Figures from public sources (../shared/DESIGN.md, §2): texture synthesis wall time, the paper's Table 2 setting.
 PAPER_FACTS = {
@@ -229,8 +231,6 @@ def overlay_points(ax, reference, reconstruction, n: int = 4000, view: str = "fr
                    title: str = ""):
     """Surface samples of ``reference`` (grey) and ``reconstruction`` (orange) of one garment, projected on the
     front (x, y) or side (z, y) plane: where orange strays from grey, the reconstruction is wrong."""
-    from .geometry.mesh import sample_surface
-
     ix = {"front": 0, "side": 2}[view]
     for mesh, colour, label in ((reference, "#718096", "input"), (reconstruction, "#dd6b20", "reconstruction")):
         if mesh is None or len(mesh.faces) == 0:

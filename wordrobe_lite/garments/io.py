@@ -53,12 +53,19 @@ import json
 import re
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
+import trimesh
+from tqdm.auto import tqdm
 
-from ..config import FRAME_PRESETS, POSE_MODES
-from ..geometry.mesh import MESH_SUFFIXES
+from .. import garments
+from ..config import FRAME_PRESETS, POSE_MODES, DataConfig
+from ..data import dataset as D
+from ..geometry.mesh import MESH_SUFFIXES, load_mesh
+from .frame import frame as canonical_frame
 from .kind import NoKind, NotAGarment, classify, resolve
 from .params import FEATURES
+from .pose import arm_pose, lower_arms, raise_arms
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
@@ -108,8 +115,6 @@ def guess_category(name: str) -> str:
 
 
 def _known_categories() -> list[str]:
-    from .. import garments
-
     cats = getattr(garments, "CATEGORIES", None)
     if cats is None:  # generator not importable: the 19 names of DESIGN.md section 2
         cats = sorted({c for _, c in _KEYWORDS} | {"wb_pants_straight", "wb_dress_sleeveless",
@@ -131,8 +136,6 @@ def load_mesh_file(path):
     unreadable or empty file, a point cloud (no faces) or non-finite vertices.  Degenerate and duplicate faces and
     unreferenced vertices are removed.
     """
-    from ..geometry.mesh import load_mesh
-
     return load_mesh(path, merge_seams=True)
 
 
@@ -159,8 +162,6 @@ def from_canonical(vertices, report: dict) -> np.ndarray:
     """
     v = np.asarray(vertices, dtype=np.float64)
     if report.get("arm_angle_deg"):  # the arms were raised to the T-pose: lower them again
-        from .pose import lower_arms
-
         v = lower_arms(v, float(report["arm_angle_deg"]))
     return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
 
@@ -206,8 +207,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     fits the shape.  A mesh that is no garment (closed, one opening, or openings fitting no kind when no
     ``category`` is given) raises `garments.kind.NotAGarment` (a ValueError).
     """
-    from .frame import frame as canonical_frame
-
     if frame not in FRAMES:
         raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
     if pose not in POSES:
@@ -246,8 +245,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     aligned.vertices = v
     angle, pose_how = None, "kept as given (pose='keep')"
     if pose == "auto":
-        from .pose import arm_pose, raise_arms
-
         if kind in ("skirt", "pants"):
             pose_how = "a bottom: no arms"
         else:
@@ -275,9 +272,6 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
 
 def decimate(mesh, max_faces: int):
     """``mesh`` itself when it has at most ``max_faces`` faces, else a quadric-decimated copy."""
-    import fast_simplification
-    import trimesh
-
     if len(mesh.faces) <= max_faces:
         return mesh
     v, f = fast_simplification.simplify(np.asarray(mesh.vertices, dtype=np.float64),
@@ -387,11 +381,6 @@ def import_garments(paths, out, frame: str = "auto", units: str = "auto", catego
     "unseen"/"test"); ids are the file names, made unique.  Importing into an existing dataset requires the
     same ``config``.  Returns the opened `wordrobe_lite.data.dataset.Dataset`.  Introduced in notebook 00.
     """
-    from tqdm.auto import tqdm
-
-    from ..data import dataset as D
-    from ..config import DataConfig
-
     config = config or DataConfig()
     if group not in ("seen", "unseen") or split not in ("train", "test"):
         raise ValueError(f"group must be seen|unseen and split train|test, got {group!r}/{split!r}")

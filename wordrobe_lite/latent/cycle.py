@@ -1,7 +1,7 @@
 """Teaching the encoder to invert the decoders beyond the training garments (the cycle stage, notebook 01).
 
 Why: on garments of unseen categories the code the encoder gives can be far from the best one the decoders can
-represent (`latent.fit` finds codes twice as close).  The diagnosis (results/latent_diagnosis.md, session 12)
+represent (`latent.fit` finds codes twice as close).  The diagnosis (results/latent_diagnosis.md, "Why do unseen categories fail?")
 showed that this is not a gap between real and decoded surfaces: fed the *decoders' own* surface of a fitted
 code, the encoder again returns a code as poor as its first one.  The fitted codes of unseen compositions (a dress
 with sleeves, a jumpsuit) lie 1.5-2.3 standard deviations out, where no training code is: an encoder trained on 312
@@ -10,7 +10,7 @@ garments only ever learned to answer inside their cloud.
 What: with the decoders frozen, codes are drawn beyond the training garments (`synthesise`, as
 ``CycleConfig.sampling`` says: analogies ``z_i + z_j - z_k`` of training codes, `analogy_codes`; one part moved onto
 or off a garment, `part_analogy_codes`; or the training codes' Gaussian at temperatures up to ``t_max``), each is
-decoded to points on its surface (`evaluate.projected_points`, no meshing), and the encoder alone is fine-tuned
+decoded to points on its surface (`fit.projected_points`, no meshing), and the encoder alone is fine-tuned
 (`refine_encoder`) on two terms of the training's L_dist:
 
 * a decoded surface, encoded, must decode to the same UDF as the code that made it (the frozen decoders under that
@@ -46,14 +46,26 @@ import io
 from pathlib import Path
 
 import numpy as np
+import torch
+from tqdm.auto import tqdm
 
-from .. import fileio
+from .. import fileio, runs
 from ..config import CycleConfig
+from ..data.dataset import make_twins, open_dataset
 from ..garments.params import part_pairs
+from ..geometry.mesh import to_network_mesh
+from ..geometry.udf import unsigned_distance
+from ..runs import CHECKPOINT
+from .checkpoint import ASSET_FORMAT, ASSET_VERSION, export_asset, read_model
+from .edit import covariance_eigen
+from .fit import projected_points
+from .losses import dist_loss
+from .models import DGCNNEncoder, logits_to_udf
+from .space import LatentSpace
 
 CYCLE_FORMAT = "wordrobe_lite.latent_cycle"
 CYCLE_VERSION = 1
-CHECKPOINT = "checkpoint.pt"
+COMMAND = "wordrobe train cycle"
 PAIRS = "pairs.npz"
 MODEL = "model.pt"
 TWINS = "twins"  # the part twins' dataset (CycleConfig.twins), inside the output folder
@@ -76,8 +88,7 @@ def _sha(path: Path) -> str:
 def sample_codes(space, n: int, rng: np.random.Generator, t_min: float, t_max: float) -> tuple:
     """``n`` codes from the training codes' Gaussian, each at its own temperature ``T ~ U(t_min, t_max)``:
     ``(codes (n, L), temperatures (n,))``."""
-    cov = 0.5 * (space.latent_cov + space.latent_cov.T)
-    w, v = np.linalg.eigh(cov)
+    w, v = covariance_eigen(space.latent_cov)
     half = v * np.sqrt(np.clip(w, 0.0, None))
     t = rng.uniform(float(t_min), float(t_max), size=int(n))
     eps = rng.standard_normal((int(n), len(w)))
@@ -145,15 +156,11 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
     Gaussian or analogy with even odds) and ``config.sets`` point sets of ``N = n_points`` each on
     their decoded surfaces.  A code whose surface yields fewer than N/2 points (an almost empty decoding) is
     skipped and another drawn.  Same space, config, codes and seed: same pairs."""
-    from .evaluate import projected_points
-
     n_pts = int(space.config.n_points)
     rng = np.random.default_rng([int(seed), 77])
     zs, pts, ts, tried = [], [], [], 0
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=int(config.samples), desc="decoding synthetic garments", unit="garment")
     try:
         while len(zs) < int(config.samples):
@@ -190,8 +197,6 @@ def synthesise(space, config: CycleConfig, seed: int = 0, progress: bool = False
 def _training_garments(data_dir, ids) -> dict:
     """The stored encoder point clouds ``(G, P, 3)`` and fine ground-truth queries / UDFs (lists of ``(Q_g, 3)`` /
     ``(Q_g,)``) of the training garments ``ids`` (network units)."""
-    from ..data.dataset import open_dataset
-
     ds = open_dataset(data_dir)
     have = {e["id"]: e for e in ds.entries}
     missing = [i for i in ids if i not in have]
@@ -217,10 +222,6 @@ def twin_contrast(data_dir, ids, twins, near: float = CONTRAST_NEAR, gap: float 
     are the part the other lacks; they are stored for the other with their exact UDF to it, so that a hoodless
     jacket is shown, at the hood of its twin, how far it is from a hood.
     """
-    from ..data.dataset import open_dataset
-    from ..data.udf import unsigned_distance
-    from ..geometry.mesh import to_network_mesh
-
     src = open_dataset(data_dir)
     index = {g: i for i, g in enumerate(ids)}
     out = {}
@@ -265,10 +266,6 @@ def cycle_error(space, codes, points, n_queries: int = 2048, seed: int = 0) -> f
     """How well the encoder inverts the decoders on decoded surfaces: the mean absolute difference (network units)
     between the UDF decoded from the code of each point set ``points (B, N, 3)`` and the UDF of the code that made
     it (``codes (B, L)``), at `synthetic_queries` (seeded).  0 for a perfect inversion."""
-    import torch
-
-    from .models import logits_to_udf
-
     rng = np.random.default_rng([int(seed), 80])
     pts = np.asarray(points, dtype=np.float32)
     q = torch.from_numpy(synthetic_queries(pts, n_queries, rng))
@@ -283,8 +280,6 @@ def cycle_error(space, codes, points, n_queries: int = 2048, seed: int = 0) -> f
 
 def _codes(encoder, real: np.ndarray, n_pts: int, seed: int):
     """The training garments' codes ``(G, L)`` (torch), one seeded point set each."""
-    import torch
-
     rng = np.random.default_rng([int(seed), 78])
     sets = np.stack([r[rng.choice(len(r), n_pts, replace=False)] for r in real])
     with torch.no_grad():
@@ -293,8 +288,6 @@ def _codes(encoder, real: np.ndarray, n_pts: int, seed: int):
 
 def _latent_stats(encoder, real: np.ndarray, n_pts: int, seed: int) -> dict:
     """Mean and covariance of the training garments' codes (one seeded point set each)."""
-    import torch
-
     z = _codes(encoder, real, n_pts, seed)
     return {"mean": z.mean(0), "cov": torch.cov(z.t()), "n": len(z)}
 
@@ -302,10 +295,6 @@ def _latent_stats(encoder, real: np.ndarray, n_pts: int, seed: int) -> dict:
 def _add_head(net, latent_config, width: int, seed: int) -> None:
     """Replace ``net``'s encoder by the same encoder with a residual MLP head of ``width`` (`models.DGCNNEncoder`;
     seeded): its last layer is zero, so the codes are unchanged until the head is trained."""
-    import torch
-
-    from .models import DGCNNEncoder
-
     old = net.encoder
     torch.manual_seed(int(seed))
     new = DGCNNEncoder(int(latent_config.latent_dim), int(latent_config.k), tuple(latent_config.encoder_widths),
@@ -323,17 +312,13 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     An existing ``out`` continues where it stopped (same model, config and seed, else a ValueError says what
     differs); a finished one only re-exports.  Deterministic for a given model, config and seed.
     """
-    import torch
-
-    from .checkpoint import ASSET_FORMAT, export_asset, read_model
-    from .space import LatentSpace
 
     config = config or CycleConfig.default()
     out = Path(out)
     model_path = Path(model)
     if not model_path.exists():
         raise FileNotFoundError(f"model {model} not found: pass a run folder of `wordrobe train latent` or a model file")
-    if model_path.is_dir() or model_path.name == "checkpoint.pt":  # a training run: start from its model file
+    if model_path.is_dir() or model_path.name == CHECKPOINT:  # a training run: start from its model file
         out.mkdir(parents=True, exist_ok=True)
         model_path = export_asset(model_path if model_path.is_dir() else model_path.parent, out / "base_model.pt")
     base_sha = _sha(model_path)
@@ -342,17 +327,12 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     ids = list(base.get("train_ids") or base.get("data", {}).get("ids") or [])
     if not ids:
         raise ValueError(f"{model} does not list its training garments; export it with this wordrobe_lite version")
-    want = {"format": CYCLE_FORMAT, "version": CYCLE_VERSION, "base_sha256": base_sha, "config": config.to_dict(),
-            "seed": int(seed)}
-    ckpt = None
-    if (out / CHECKPOINT).is_file():
-        ckpt = torch.load(out / CHECKPOINT, map_location="cpu", weights_only=False)
-        saved = dict(ckpt, config=CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict())
-        diff = [k for k in want if saved.get(k) != want[k]]  # (a checkpoint older than a config field resumes)
-        if diff:
-            raise ValueError(f"{out} holds a cycle run of another {', '.join(diff)}; choose another --out folder")
-        if not resume:
-            raise ValueError(f"{out} already holds a cycle run; pass resume=True (--resume) or another folder")
+    ckpt = runs.open_run(out, CYCLE_FORMAT, CYCLE_VERSION, "cycle", COMMAND, resume, missing_ok=True,
+                         weights_only=False)
+    if ckpt is not None:  # a checkpoint older than a config field resumes with that field's default
+        saved = CycleConfig.from_dict(ckpt.get("config") or {}, strict=False).to_dict()
+        runs.check_resume(out, dict(ckpt, config=saved), config.to_dict(), seed,
+                          base_model=(ckpt.get("base_sha256"), base_sha))
     out.mkdir(parents=True, exist_ok=True)
 
     # -- synthetic pairs (cached) ------------------------------------------------------------------------
@@ -366,8 +346,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
     contrast = {}  # garment index -> (queries, exact UDF) on its twin's part (twin_contrast)
     n_train = len(real["points"])  # the model's own training garments (the latent statistics describe them)
     if config.twins:  # their part twins join the training-garment term (not the synthetic codes)
-        from ..data.dataset import make_twins
-
         tw = make_twins(data_dir, out / TWINS, ids=ids, progress=progress)
         extra = _training_garments(tw.root, [e["id"] for e in tw.entries])
         real = {"points": np.concatenate([real["points"], extra["points"]]),
@@ -387,9 +365,6 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         fileio.atomic_write_bytes(pairs_path, buf.getvalue())
 
     # -- fine-tuning ---------------------------------------------------------------------------------------
-    from .losses import dist_loss
-    from .models import logits_to_udf
-
     net = space.model
     if int(config.head) and net.encoder.head_in is None:
         _add_head(net, space.config, int(config.head), seed)
@@ -417,20 +392,17 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         raise ValueError(f"the model has {n_real} training garments, fewer than CycleConfig.batch_size = {b}")
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=steps, initial=step0, desc="encoder cycle", unit="step")
 
     def save(step: int) -> None:
-        buf = io.BytesIO()
-        torch.save(dict(want, encoder=enc.state_dict(), optimizer=opt.state_dict(), step=step, history=history,
-                        rng=rng.bit_generator.state), buf)
-        fileio.atomic_write_bytes(out / CHECKPOINT, buf.getvalue())
+        runs.save_checkpoint(out, {"format": CYCLE_FORMAT, "version": CYCLE_VERSION, "base_sha256": base_sha,
+                                   "config": config.to_dict(), "seed": int(seed), "encoder": enc.state_dict(),
+                                   "optimizer": opt.state_dict(), "step": step, "history": history,
+                                   "rng": rng.bit_generator.state})
 
     try:
         for step in range(step0, steps):
-            lr = float(config.lr) * min(1.0, (step + 1) / max(int(config.warmup), 1)) * 0.5 * (
-                1 + np.cos(np.pi * step / steps))
+            lr = runs.learning_rate(step, config.lr, steps, int(config.warmup), overlap=True)
             for g in opt.param_groups:
                 g["lr"] = lr
             # training garments: their point sets and exact-UDF queries
@@ -465,9 +437,7 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         save(steps)
 
     # -- export --------------------------------------------------------------------------------------------
-    asset = torch.load(model_path, map_location="cpu", weights_only=True)
-    if not (isinstance(asset, dict) and asset.get("format") == ASSET_FORMAT):
-        raise ValueError(f"{model_path} is not a wordrobe_lite model file")
+    asset = runs.read_model(model_path, ASSET_FORMAT, ASSET_VERSION, "latent", COMMAND, as_stored=True)
     dtype = next(v.dtype for k, v in asset["model"].items() if k.startswith("encoder.") and v.is_floating_point())
     for k, v in enc.state_dict().items():
         asset["model"]["encoder." + k] = (v.to(dtype) if v.is_floating_point() else v).clone()
@@ -479,6 +449,4 @@ def refine_encoder(model, data_dir, out, config: CycleConfig | None = None, seed
         "config": config.to_dict(), "seed": int(seed), "base_sha256": base_sha, "pairs": int(len(zs)),
         "twins": int(n_real - n_train),
         "final_real": last.get("real"), "final_cycle": last.get("cycle")})
-    buf = io.BytesIO()
-    torch.save(asset, buf)
-    return fileio.atomic_write_bytes(out / MODEL, buf.getvalue())
+    return fileio.atomic_write_bytes(out / MODEL, runs.torch_bytes(asset))

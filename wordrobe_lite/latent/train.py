@@ -1,6 +1,6 @@
 """Two-stage training of the garment latent space, with exact resume and a torchrun scale-out path (notebook 01).
 
-Follows DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe (Srivastava et al., CVPR 2024):
+Follows DrapeNet (De Luigi et al., CVPR 2023) as used by WordRobe (Srivastava et al., ECCV 2024):
 
 * stage ``"coarse"``: the DGCNN encoder and the coarse decoder on the coarse ground truth (UDF of the
   decimated, smoothed mesh) with ``lambda_dist L_dist + lambda_grad L_grad + lambda_latent L_latent``;
@@ -12,7 +12,8 @@ AdamW, garments of group ``config.group`` / split ``config.split`` (default: see
 for each garment of the batch, ``n_points`` encoder points and ``queries_per_garment`` UDF queries from its
 stored samples with a generator seeded by ``(seed, stage, epoch, garment)``: the data a step sees depends on
 nothing else (not on the process count, not on an interruption).  The learning rate follows a per-step
-cosine schedule within each stage (`learning_rate`).  Every ``bn_calibration_every`` epochs and at the end of
+cosine schedule within each stage (`wordrobe_lite.runs.learning_rate`: warm-up over the first ``lr_warmup`` share of
+the stage's steps, then cosine from lr to lr * lr_final at its last step).  Every ``bn_calibration_every`` epochs and at the end of
 each stage, BatchNorm statistics of the trained modules are re-estimated on the whole train set ("precise BN",
 `calibrate_batchnorm`), so eval mode (running statistics, used to decode one garment at a time) matches the
 trained weights.
@@ -28,45 +29,43 @@ rank 0 only.  BatchNorm and the latent covariance use each process's local batch
 """
 from __future__ import annotations
 
-import dataclasses
-import io
-import json
 import math
 import os
-import random
 import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel as DDP
+from torch.utils.data import DistributedSampler
+from tqdm.auto import tqdm
 
+from .. import __version__, runs
 from .. import config as _config
 from ..config import LatentConfig
-from .checkpoint import (CHECKPOINT, CKPT_FORMAT, CKPT_VERSION, CURVE, _config_mismatch, _rng_state, _save_checkpoint,
-                         _seed_everything, _set_rng_state, _write_metrics, config_to_dict, plot_loss_curve,
-                         read_checkpoint)
-
+from ..data.dataset import open_dataset
+from ..data.udf import UDF_CLIP
+from ..geometry.frame import to_network
+from ..geometry.udf import unsigned_distance
+from .checkpoint import (
+    CKPT_FORMAT,
+    CKPT_VERSION,
+    COMMAND,
+    RESUMABLE_FIELDS,
+    config_to_dict,
+    legacy_config,
+    plot_loss_curve,
+)
+from .losses import consistency_loss, dist_loss, grad_loss, latent_loss
+from .models import GarmentUDF, udf_and_grad
 
 STAGES = _config.STAGES
 PLOT_EVERY_S = 60.0
 #: The per-step losses `training_step` returns, in order ("consist" is recorded only when L_consist is on).
 LOSS_NAMES = ("loss", "dist", "grad", "latent", "consist")
 LR_SCHEDULES = _config.LR_SCHEDULES
-
-
-def learning_rate(config: LatentConfig, step: int, total: int) -> float:
-    """Learning rate of step ``step`` of ``total`` in a stage: an optional linear warm-up (``lr_warmup``), then
-    constant, or cosine from lr to lr * lr_final.
-
-    A pure function of the step (no scheduler state), so a resumed run follows the same schedule.
-    """
-    warm = int(round(float(config.lr_warmup) * total))
-    if step < warm:  # linear warm-up over the first lr_warmup share of the steps (Goyal et al. 2017)
-        return float(config.lr) * (step + 1) / warm
-    if config.lr_schedule == "constant" or total - warm <= 1:
-        return float(config.lr)
-    t = min(max((step - warm) / (total - warm - 1), 0.0), 1.0)
-    return float(config.lr) * (config.lr_final + (1.0 - config.lr_final) * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
 def stage_level(config: LatentConfig, stage: str) -> str:
@@ -84,10 +83,6 @@ class TrainSet:
     """The training garments' arrays in memory (float32, network units) and seeded per-step sampling."""
 
     def __init__(self, data_dir, config: LatentConfig, stages=STAGES, progress: bool = False):
-        from tqdm.auto import tqdm
-
-        from ..data.dataset import open_dataset
-
         self.dataset = open_dataset(data_dir)
         self.entries = self.dataset.select(group=config.group, split=config.split)
         if not self.entries:
@@ -118,8 +113,6 @@ class TrainSet:
         #: network-unit (vertices, faces) of each garment's target meshes, for the hard and mined negatives' exact UDF
         self.meshes = {t: [] for t in targets} if (config.hard_negatives or config.mined_negatives) else {}
         if self.meshes:
-            from ..garments.frame import to_network
-
             for e in self.entries:
                 for t in targets:
                     m = self.dataset.mesh(e, coarse=(t == "coarse"))
@@ -146,8 +139,6 @@ class TrainSet:
 
     def batch(self, indices, stage: str, seed: int, epoch: int, salt: int = 0) -> dict:
         """Stacked torch tensors for garments ``indices``: points (B,N,3), queries (B,Q,3), udf (B,Q), grad."""
-        import torch
-
         cfg = self.config
         target = stage_target(cfg, stage)
         pts, pts2, qs, us, gs = [], [], [], [], []
@@ -198,8 +189,6 @@ class TrainSet:
 
     def _exact_labels(self, target: str, i: int, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Garment ``i``'s exact UDF (clipped) and its gradient at ``pts``, float32: the labels of extra queries."""
-        from ..data.udf import UDF_CLIP, unsigned_distance
-
         v, f = self.meshes[target][i]
         d, g = unsigned_distance(SimpleNamespace(vertices=v, faces=f), pts)
         return np.minimum(d, UDF_CLIP).astype(np.float32), g.astype(np.float32)
@@ -213,8 +202,6 @@ class TrainSet:
         Surface the garment really has is labelled ~0 and costs nothing; surface it lacks (a ghost hood or sleeve)
         is labelled with its true distance, which is what the random queries rarely hit.
         """
-        import torch
-
         cfg = self.config
         n, pool_n = int(cfg.mined_negatives), int(cfg.mined_pool)
         if not n:
@@ -256,8 +243,6 @@ class TrainSet:
 # ----------------------------------------------------------------------------------------------- helpers
 def _dist_env() -> tuple[int, int, int]:
     """(rank, world size, local rank) from the torchrun environment (0, 1, 0 outside torchrun)."""
-    import torch.distributed as dist
-
     if dist.is_available() and dist.is_initialized():
         return dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", 0))
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
@@ -286,8 +271,6 @@ def calibrate_batchnorm(model, trainset: TrainSet, stage: str, seed: int, epoch:
     gradients; running statistics become the average of the batch statistics (momentum ``None``).  Every
     process computes the same thing, so ranks stay identical under torchrun.
     """
-    import torch
-
     bns = [m for mod in _stage_modules(model, stage, trainset.config.single_stage) for m in mod.modules()
            if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
     saved = [bn.momentum for bn in bns]
@@ -308,8 +291,6 @@ def calibrate_batchnorm(model, trainset: TrainSet, stage: str, seed: int, epoch:
 
 def latent_statistics(model, trainset: TrainSet, seed: int, device) -> dict:
     """Mean ``(L,)`` and covariance ``(L, L)`` of the train garments' latents (eval mode), for sampling."""
-    import torch
-
     model.eval()
     zs = []
     with torch.no_grad():
@@ -330,10 +311,6 @@ def stage_forward(model, stage: str, level: str | None = None):
     L_grad) and, in stage "coarse" when ``points2`` is given, the latents of those second point sets (else None).
     ``level``: decoder output trained (default: the stage's own; ``"fine"`` for the single-stage variant).
     """
-    import torch
-
-    from .models import udf_and_grad
-
     class StageForward(torch.nn.Module):
         def __init__(self):
             super().__init__()
@@ -366,10 +343,6 @@ def training_step(step_module, opt, batch: dict, config: LatentConfig, stage: st
     under bfloat16 autocast when ``config.bf16`` (losses in fp32).  Raises FloatingPointError on a
     non-finite loss.
     """
-    import torch
-
-    from .losses import consistency_loss, dist_loss, grad_loss, latent_loss
-
     device = torch.device(device)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bool(config.bf16)):
         z, logits, pred_grad, z2 = step_module(batch["points"], batch["queries"], batch.get("points2"))
@@ -409,13 +382,6 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
     ``device``: torch device (default CUDA when available, else CPU).  Under torchrun each process trains
     on its shard of the garments and rank 0 writes the files.  Introduced in notebook 01.
     """
-    import torch
-    import torch.distributed as dist
-    from tqdm.auto import tqdm
-
-    from .. import __version__
-    from .models import GarmentUDF
-
     config = LatentConfig.default() if config is None else config  # checked when built (__post_init__)
     if stage not in ("both",) + STAGES:
         raise ValueError(f"stage must be 'both', 'coarse' or 'fine', got {stage!r}")
@@ -441,24 +407,14 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
 
     try:
         # -- existing run? -------------------------------------------------------------------------------
-        ckpt = None
-        if (out / CHECKPOINT).is_file():
-            ckpt = read_checkpoint(out, map_location="cpu")
-            continuing_fine = (stage == "fine" and ckpt["completed"] == ["coarse"] and ckpt["stage"] == "coarse")
-            if not resume and not continuing_fine:
-                raise ValueError(f"{out} already holds a training run (stage {ckpt['stage']}, epoch {ckpt['epoch']}); "
-                                 "pass --resume (resume=True) to continue it, or choose another --out folder")
-            diff = _config_mismatch(ckpt["config"], config)
-            if diff:
-                raise ValueError(f"the config differs from the run in {out}: " + "; ".join(diff) +
-                                 ". Use the same --preset and options as that run, or another --out folder")
-            if ckpt["seed"] != seed:
-                raise ValueError(f"{out} was trained with seed {ckpt['seed']}, not {seed}; pass --seed {ckpt['seed']}")
+        # stage "fine" continues a run whose coarse stage is complete without --resume
+        ckpt = runs.open_run(out, CKPT_FORMAT, CKPT_VERSION, "latent", COMMAND, resume, continues=lambda c: (
+            stage == "fine" and c["completed"] == ["coarse"] and c["stage"] == "coarse"))
+        if ckpt is not None:
+            runs.check_resume(out, ckpt, config_to_dict(config), seed, RESUMABLE_FIELDS, legacy_config())
             if ckpt["world_size"] != world:
                 raise ValueError(f"{out} was trained with {ckpt['world_size']} process(es), now {world}; resume "
                                  "with the same number of processes (torchrun --nproc_per_node)")
-        elif resume:
-            raise FileNotFoundError(f"nothing to resume: {out / CHECKPOINT} does not exist; drop --resume")
         elif stage == "fine":
             raise ValueError(f"stage 'fine' needs a run whose coarse stage is complete in {out}; "
                              "train --stage coarse (or both) first")
@@ -469,8 +425,8 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                              f"({len(trainset.ids)} vs {len(ckpt['data']['ids'])}); use the same --data")
 
         # -- model, state ----------------------------------------------------------------------------------
-        _seed_everything(seed)
-        model = GarmentUDF.from_config(config).to(device)
+        runs.seed_everything(seed)
+        model = GarmentUDF(config).to(device)
         history: list[dict] = []
         completed: list[str] = []
         latent_stats = None
@@ -482,7 +438,7 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
             latent_stats = ckpt.get("latent_stats")
             queue = [ckpt["latent_queue"]] if ckpt.get("latent_queue") is not None else []
             cur_stage, cur_epoch, opt_state = ckpt["stage"], int(ckpt["epoch"]), ckpt.get("optimizer")
-            _set_rng_state(ckpt["rng"])
+            runs.set_rng_state(ckpt["rng"])
         if "fine" in plan and "coarse" not in plan and "coarse" not in completed:
             raise ValueError(f"the coarse stage of {out} is not complete; resume it with --stage coarse or both")
 
@@ -504,14 +460,12 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                 opt.load_state_dict(opt_state)
             step_module = stage_forward(model, st, stage_level(config, st))
             if world > 1:
-                from torch.nn.parallel import DistributedDataParallel as DDP
-
                 step_module = DDP(step_module, device_ids=[device.index] if device.type == "cuda" else None)
-            from torch.utils.data import DistributedSampler
-
             sampler = DistributedSampler(range(len(trainset)), num_replicas=world, rank=rank, shuffle=True,
                                          seed=seed + 1000 * STAGES.index(st), drop_last=False)
             steps_per_epoch = math.ceil(len(sampler) / config.batch_size)
+            total = n_epochs * steps_per_epoch
+            warm = int(round(float(config.lr_warmup) * total))
             bar = tqdm(total=(n_epochs - start) * steps_per_epoch, desc=f"latent {st}", unit="step",
                        disable=not (progress and is_main))
             try:
@@ -523,7 +477,8 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                     sums: dict[str, float] = {}
                     for step in range(steps_per_epoch):
                         idx = batches[step]
-                        lr = learning_rate(config, epoch * steps_per_epoch + step, n_epochs * steps_per_epoch)
+                        lr = runs.learning_rate(epoch * steps_per_epoch + step, config.lr, total - 1, warm,
+                                                config.lr_final, config.lr_schedule)
                         for group in opt.param_groups:
                             group["lr"] = lr
                         b = {k: v.to(device) for k, v in trainset.batch(idx, st, seed, epoch).items()}
@@ -562,18 +517,18 @@ def train_latent(data_dir, out_dir, config: LatentConfig | None = None, stage: s
                         _set_stage_mode(model, st, config.single_stage)
                     if is_main:
                         out.mkdir(parents=True, exist_ok=True)
-                        _save_checkpoint(out, {
+                        state = {
                             "format": CKPT_FORMAT, "version": CKPT_VERSION, "package_version": __version__,
                             "config": config_to_dict(config), "seed": seed, "world_size": world,
                             "data": {"root": str(Path(data_dir).resolve()), "ids": trainset.ids},
                             "stage": st, "epoch": epoch + 1, "completed": list(completed),
-                            "model": model.state_dict(), "optimizer": opt.state_dict(), "rng": _rng_state(),
+                            "model": model.state_dict(), "optimizer": opt.state_dict(), "rng": runs.rng_state(),
                             "history": history, "latent_stats": latent_stats,
-                            "latent_queue": queue[0] if queue else None})
-                        _write_metrics(out, history)
+                            "latent_queue": queue[0] if queue else None}
                         # the plot costs ~0.3 s: draw it at the end of a stage and at most once a minute
-                        if done or time.monotonic() - last_plot > PLOT_EVERY_S:
-                            plot_loss_curve(history, out / CURVE)
+                        plot = done or time.monotonic() - last_plot > PLOT_EVERY_S
+                        runs.save_run(out, state, plot_loss_curve if plot else None)
+                        if plot:
                             last_plot = time.monotonic()
                     if world > 1:
                         dist.barrier()

@@ -9,13 +9,14 @@
   renders of the textured mesh (ClipFace's protocol, WordRobe's Table 2);
 * **cross-view consistency**: for surface points several views see, the mean RGB distance between what the
   views painted there (0 when the views agree).  Text2Tex-style multiview painting is judged by it in
-  the WordRobe paper's comparison (Srivastava et al., CVPR 2024, §4).
+  the WordRobe paper's comparison (Srivastava et al., ECCV 2024, §4).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .inpaint import merge_by_position
+from .preview import render_textured
 from .project import sample_bilinear, uv_to_pixel
 
 
@@ -138,13 +139,11 @@ def clip_score(embedder, mesh, texture: np.ndarray, prompt: str, n_views: int = 
     """Text-texture agreement as in ClipFace (Aneja et al., CVPR 2023), WordRobe's Table 2 protocol.
 
     ``mesh``: a UV-mapped trimesh (``mesh.visual.uv``), ``texture``: its (R, R, 3) uint8 texture.  Renders
-    ``n_views`` random views (`random_views`, lit, textured, on white: `raster.render_textured`), embeds them and the
-    prompt with ``embedder`` (any `wordrobe_lite.text.embedder.Embedder`: the embedded MiniLM-LiT or real CLIP) and
+    ``n_views`` random views (`random_views`, lit, textured, on white: `preview.render_textured`), embeds them and the
+    prompt with ``embedder`` (any `wordrobe_lite.text.embedders.base.Embedder`: the embedded MiniLM-LiT or real CLIP) and
     returns ``{"score": mean cosine, "per_view": [...], "views": [...]}`` (embeddings are unit vectors, so the cosine
     is their dot product).  ``size``: render size in pixels (default: the embedder's input size).
     """
-    from .raster import render_textured
-
     uv = getattr(getattr(mesh, "visual", None), "uv", None)
     if uv is None or len(uv) != len(mesh.vertices):
         raise ValueError("clip_score needs a UV-mapped mesh (mesh.visual.uv, one UV per vertex): texture it first "

@@ -1,6 +1,6 @@
 """`texture_mesh`: text prompt -> textured garment, by view-composited texturing (notebook 04).
 
-WordRobe (Srivastava et al., CVPR 2024, §3.3): render the front and mirrored back depth side by side, let a
+WordRobe (Srivastava et al., ECCV 2024, §3.3): render the front and mirrored back depth side by side, let a
 depth-conditioned generator paint both in one image, and project that image into a UV atlas; inpaint the
 few texels neither view sees.  ``method`` picks the variant:
 
@@ -17,18 +17,23 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import trimesh
+from PIL import Image
+from tqdm.auto import tqdm
 
 from ..config import TextureConfig
+from ..geometry.mesh import check_mesh as _check_mesh, face_normals
+from ..prompts import check_prompt
 from . import composite as _composite
+from .generators import get_generator
 from .inpaint import inpaint_texture
 from .metrics import coverage, cross_view_consistency, seam_discontinuity
 from .multiview import paint_multiview
-from ..geometry.mesh import check_mesh as _check_mesh, face_normals
 from .project import MIN_COS, blend, project, texel_map, vertex_normals
+from .flatten import distortion
 from .uv import make_atlas
 
 METHODS = ("composite", "composite4", "multiview")
-MAX_PROMPT_CHARS = 1000
 
 
 @dataclass
@@ -53,6 +58,7 @@ class TextureResult:
     seed: int
     understood: dict = field(default_factory=dict)
     ignored: list = field(default_factory=list)
+    uv_distortion: dict = field(default_factory=dict)  # `flatten.distortion` of the atlas (density, stretch)
     multiview: dict | None = None  # multiview only: candidates, chosen views, refinement (MultiviewPlan)
 
     def report(self) -> dict:
@@ -75,25 +81,13 @@ class TextureResult:
             "understood": self.understood, "ignored": self.ignored,
             "resolution": int(self.texture.shape[0]), "n_faces": int(len(self.atlas.faces)),
             "n_charts": int(self.atlas.n_charts), "uv_reused": bool(self.atlas.reused),
-            "uv_reason": self.atlas.reason, "n_generator_calls": len(self.views),
+            "uv_reason": self.atlas.reason, "uv_distortion": self.uv_distortion, "n_generator_calls": len(self.views),
             "coverage_before_inpainting": self.coverage, "coverage_after_inpainting": self.coverage_after,
             "coverage_well_seen": self.coverage_well_seen,
             "seam": self.seam,
             "cross_view_consistency": self.consistency, "timings": self.timings,
             **({"multiview": self.multiview} if self.multiview is not None else {}),
         })
-
-
-def check_prompt(prompt) -> str:
-    """Validate a text prompt (a non-empty string of reasonable length) and return it stripped."""
-    if not isinstance(prompt, str):
-        raise ValueError(f"prompt must be a string, got {type(prompt).__name__}")
-    p = " ".join(prompt.split())
-    if not p:
-        raise ValueError('the prompt is empty; describe the texture, e.g. "red and navy plaid flannel"')
-    if len(p) > MAX_PROMPT_CHARS:
-        raise ValueError(f"the prompt has {len(p)} characters; keep it under {MAX_PROMPT_CHARS}")
-    return p
 
 
 def check_mesh(mesh, max_faces: int = 500_000) -> None:
@@ -105,8 +99,6 @@ def resolve_generator(backend):
     """A generator object from a backend name ("procedural", "controlnet") or an object with ``generate``."""
     if hasattr(backend, "generate"):
         return backend
-    from .generators import get_generator
-
     try:
         return get_generator(backend)
     except ImportError as exc:  # e.g. the controlnet backend without diffusers, or its module missing
@@ -116,9 +108,6 @@ def resolve_generator(backend):
 
 def textured_trimesh(atlas, texture: np.ndarray):
     """A trimesh.Trimesh of the atlas with the texture as its base colour (uv + PIL image material)."""
-    import trimesh
-    from PIL import Image
-
     img = Image.fromarray(np.asarray(texture, dtype=np.uint8))
     material = trimesh.visual.material.SimpleMaterial(image=img, diffuse=[255, 255, 255, 255],
                                                       ambient=[255, 255, 255, 255], specular=[0, 0, 0, 255])
@@ -128,18 +117,17 @@ def textured_trimesh(atlas, texture: np.ndarray):
 
 def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composite", resolution: int | None = 1024,
                  seed: int = 0, config: TextureConfig | None = None, progress: bool = True,
-                 unwrap: str = "auto", pack: str = "shelf") -> TextureResult:
+                 unwrap: str = "auto", pack: str = "xatlas") -> TextureResult:
     """Texture a garment mesh from a text prompt (notebook 04); see the module docstring for the methods.
 
     ``backend``: "procedural" (default, embedded), "controlnet", or any object with the generator protocol
     ``generate(depth, mask, prompt, seed, surface=None, normals=None)``.  ``resolution`` overrides
     ``config.resolution`` (None keeps it).  ``unwrap`` picks the UV atlas of a mesh without usable UVs
-    (`uv.make_atlas`: "auto" = projection charts, xatlas if they fail; "projection"; "xatlas") and ``pack`` how
-    projection charts are packed ("shelf", or "xatlas": fuller, see `uv.projection_atlas`).  Same inputs and
+    (`uv.make_atlas`: "auto" = garment panels, then projection charts, then xatlas, each if the one before fails;
+    "panels"; "projection"; "xatlas") and ``pack`` how the charts are packed ("xatlas": fuller; "shelf": charts
+    upright, side by side).  Same inputs and
     seed give the same texture.
     """
-    from tqdm.auto import tqdm
-
     cfg = config or TextureConfig.default()
     if resolution is not None:
         cfg = replace(cfg, resolution=int(resolution))
@@ -221,6 +209,7 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
 
     seam = seam_discontinuity(atlas, texture, label[nt + nv:], seed=seed)
     consistency = cross_view_consistency(all_c[:nt], all_w[:nt])
+    uv_distortion = distortion(atlas.vertices, atlas.faces, atlas.uv, atlas.chart)
     t = tick("metrics", t)
     out_mesh = textured_trimesh(atlas, texture)
     timings["assemble"] = time.perf_counter() - t
@@ -234,4 +223,4 @@ def texture_mesh(mesh, prompt: str, backend="procedural", method: str = "composi
         label=label_tex.reshape(r, r), seam=seam, consistency=consistency, timings=timings, prompt=prompt,
         method=method, backend=str(getattr(first, "backend", "") or getattr(gen, "name", "custom")),
         seed=int(seed), understood=dict(getattr(first, "understood", {}) or {}),
-        ignored=list(getattr(first, "ignored", []) or []), multiview=multiview_plan)
+        ignored=list(getattr(first, "ignored", []) or []), multiview=multiview_plan, uv_distortion=uv_distortion)

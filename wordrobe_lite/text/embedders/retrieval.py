@@ -1,6 +1,6 @@
 """How well an embedder puts text and images in one space: retrieval and the modality gap (notebook 03).
 
-`evaluate_embedder` embeds the held-out renders of an evaluation pool (`wordrobe_lite.text.lit.build_pool`, split
+`evaluate_embedder` embeds the held-out renders of an evaluation pool (`wordrobe_lite.text.embedders.lit.build_pool`, split
 "eval": garments never seen in training, fresh views and texture prompts) and their first captions, photos and
 sketches separately, and reports:
 
@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fileio
+from ... import fileio
+from .lit import PHOTO, SKETCH
 
 
 def recall_at_k(sim: np.ndarray, k: int) -> float:
@@ -48,8 +49,6 @@ def _scores(img: np.ndarray, txt: np.ndarray, category: np.ndarray) -> dict:
 
 def evaluate_embedder(embedder, pool) -> dict:
     """Retrieval and modality-gap numbers of ``embedder`` on an evaluation `Pool` (see the module docstring)."""
-    from .lit import PHOTO, SKETCH
-
     out = {"embedder": embedder.identity(), "n_garments": pool.n_garments, "categories": list(pool.categories),
            "training": dict(getattr(embedder, "info", {}) or {})}
     for name, kind in (("photo", PHOTO), ("sketch", SKETCH)):
