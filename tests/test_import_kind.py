@@ -54,7 +54,7 @@ def test_real_garments_are_read_by_their_shape_not_their_name(real_garments_dir,
         shape = classify(io.load_mesh_file(neutral))
         assert (shape.kind, shape.sleeves) == (kind, sleeves), (name, shape.describe())
         assert FEATURES[cat].kind == kind and FEATURES[cat].sleeves == (sleeves != "none"), (name, cat)
-        lo, hi = mesh.bounds
+        hi = mesh.bounds[1]
         if kind in ("skirt", "pants"):  # the waistband at the waist, not at the neck
             assert hi[1] == pytest.approx(FR.waist_y, abs=1e-6), name
             assert rep["arm_angle_deg"] is None
@@ -120,10 +120,10 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     assert rep["arm_angle_deg"] is None and rep["category"] == "tee", rep["pose"]
     # the same tee built in an A-pose has square-cut cuffs turned down with the sleeve, just as drooped: left too
     # (short sleeves are raised only when clearly A-pose: `pose.arm_pose`); with long sleeves it is raised
-    for sleeve in (sleeve, 0.8):
-        posed = build_garment("tee", seed, overrides={"sleeve_length": sleeve}, arm_angle_deg=45).mesh
+    for length in (sleeve, 0.8):
+        posed = build_garment("tee", seed, overrides={"sleeve_length": length}, arm_angle_deg=45).mesh
         _, rep = io.align_to_canonical(posed, frame="canonical", units="m")
-        if sleeve < 0.5:
+        if length < 0.5:
             assert rep["arm_angle_deg"] is None and "square-cut" in rep["pose"], rep["pose"]
         else:
             assert rep["arm_angle_deg"] is not None and abs(rep["arm_angle_deg"] - 45) <= 3, rep["pose"]

@@ -133,7 +133,7 @@ def _loop_stats(v: np.ndarray, loop) -> dict:
     c = p.mean(0)
     perim = float(np.linalg.norm(np.diff(np.vstack([p, p[:1]]), axis=0), axis=1).sum())
     n = np.linalg.eigh(np.cov((p - c).T))[1][:, 0] if len(p) >= 4 else np.array([0.0, 1.0, 0.0])
-    return dict(c=c, L=perim, n=n, y0=float(p[:, 1].min()), y1=float(p[:, 1].max()))
+    return {"c": c, "L": perim, "n": n, "y0": float(p[:, 1].min()), "y1": float(p[:, 1].max())}
 
 
 def _flat(v: np.ndarray) -> bool:
