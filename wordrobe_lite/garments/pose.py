@@ -18,14 +18,13 @@ pipelines unpose with the body's skinning weights (WordRobe and DrapeNet use SMP
   distance to the arm) of the posed body proxy, as two-bone linear blend skinning would weight it.  Blending the
   angle rather than positions keeps a sleeve's cross-section as it was where the weight is in between (the seam
   at the shoulder), which is what linear blend skinning's "candy wrapper" loses.
-
 * `arm_pose` decides whether the measured sleeves are lowered arms at all: drooping short sleeves of a T-pose
   garment slope down like an A-pose sleeve, and are told apart by where their cuffs end (next to the shoulder
   joint) and how they are cut (square to the sleeve).
 
 `raise_arms` and `lower_arms` are the two directions; `garments.io.align_to_canonical` (``pose="auto"``, through
-`arm_pose`) raises the arms of imported tops, and `garments.io.from_canonical` lowers a reconstruction's arms again so that it
-overlays its input.
+`arm_pose`) raises the arms of imported tops, and `garments.io.from_canonical` lowers a reconstruction's arms
+again so that it overlays its input.
 """
 from __future__ import annotations
 
