@@ -17,8 +17,9 @@ are "none" (armholes), "short" (the cuffs within ``LONG_SLEEVE`` of the shoulder
 rising more than ``HOOD_RISE`` above the arm openings and narrower than ``HOOD_WIDTH`` at its top.
 
 Anything else raises `NotAGarment` (a ValueError) naming what was found: a closed surface (a body, a solid) or
-a single opening (a hat, a shoe, a bag, a flat sheet); openings that fit no kind raise its subclass `NoKind`.  A plain tube (two centred
-openings of about the same size, ``TUBE_RATIO``) is a skirt unless a name says it is a strapless top.
+a single opening (a hat, a shoe, a bag, a flat sheet); openings that fit no kind raise its subclass `NoKind`.
+A plain tube (two centred openings of about the same size, ``TUBE_RATIO``) is a skirt unless a name says it is
+a strapless top.
 """
 from __future__ import annotations
 
