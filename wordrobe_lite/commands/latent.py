@@ -149,8 +149,8 @@ def _reconstruct(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".obj":
         raise ValueError(f"--out must name an .obj file, got {out}")
+    mesh, report = _load_mesh(args.mesh, args, with_report=True)  # a mesh that is no garment fails before the model loads
     space = _space(args)
-    mesh, report = _load_mesh(args.mesh, args, with_report=True)
     if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
         fitted = fit_and_decode(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
                                 level=args.level, progress=True)

@@ -21,17 +21,26 @@ Frame presets (``frame=``), applied after the unit scaling; none of them rotates
 * ``korosteleva``: Korosteleva & Lee 2021 samples (``<name>_sim.obj`` + ``specification.json``), centimetres,
   Y up, simulated on a body whose placement is not fixed across dataset versions, so they are aligned by
   the bounding-box landmarks below (centre x/z, then the floor/waist/neck rule).
-* ``auto``: units inferred as above, then bounding-box landmarks: x and z are centred on the bounding box;
-  in y, *bottoms* (skirts and pants: category names containing "skirt" or "pants") put the top of their
-  box at the canonical waist (``Frame.waist_y`` = 1.07 m) and everything else (tops, dresses, jackets,
-  jumpsuits, unknown) puts the top of its box at the base of the neck (``Frame.neck_y`` = 1.47 m), where
-  collars and shoulder straps end.  This is a coarse landmark fit (a few cm), meant for meshes of unknown
-  origin; prefer an explicit preset when you know where the data comes from.
+* ``auto``: units inferred as above, then landmarks of the garment's *shape*: `garments.kind.classify` reads
+  the kind (top, dress, skirt, pants, jumpsuit) from the mesh's openings, whatever the file is called (a
+  category guessed from the name refines it only where it fits the shape).  x and z are centred on the
+  bounding box; in y, skirts and pants put the top of their box (the waistband) at the canonical waist
+  (``Frame.waist_y`` = 1.07 m); tops, dresses and jumpsuits with square, level sleeve cuffs (T-pose sleeves, cut
+  across the arm axis) put the cuffs' centres at the shoulder joints' height (``Frame.shoulder_y`` = 1.43 m),
+  hooded ones the hood's crown ``HOOD_ABOVE`` above the head, and the others the top of their box (collar,
+  straps) at the base of the neck (``Frame.neck_y`` = 1.47 m).  This is a coarse landmark fit (a few cm; the
+  procedural garments' collars and straps rise 4-9 cm above the neck base, and their waistbands sit 0-8 cm
+  below the waist), meant for meshes of unknown origin; prefer an explicit preset when you know where the data
+  comes from.
+
+A mesh that is no garment is refused with a ValueError (`garments.kind.NotAGarment`) naming what was found: a
+closed surface (a body, a solid), a single opening (a hat, a shoe, a bag, a flat sheet), or openings that fit
+no kind (which an explicit ``category`` overrides).
 
 Pose (``pose=``): the canonical frame is the T-pose.  With "auto" (the default) a garment that is not a bottom has
-its sleeves' angle measured (`garments.pose.estimate_arm_angle`; the real test garments are A-pose, 50-60
-degrees) and, when it is at least ``pose.MIN_ANGLE_DEG`` below horizontal, its arms raised to the T-pose
-(`garments.pose.raise_arms`); the report records ``arm_angle_deg`` and `from_canonical` lowers them again.
+its sleeves' angle measured and, when they are lowered arms, its arms raised to the T-pose
+(`garments.pose.arm_pose`: the real test garments are A-pose, 50-60 degrees; drooping short sleeves of a T-pose
+garment are left as they are); the report records ``arm_angle_deg`` and `from_canonical` lowers them again.
 "keep" leaves the pose as given.
 Bad input raises ValueError/FileNotFoundError naming the file and the fix, before anything is written:
 missing, empty or unreadable files, point clouds (no faces), non-finite vertices, unknown formats.  Meshes with
@@ -54,7 +63,9 @@ from ..config import FRAME_PRESETS, POSE_MODES, DataConfig
 from ..data import dataset as D
 from ..geometry.mesh import MESH_SUFFIXES, load_mesh
 from .frame import frame as canonical_frame
-from .pose import MIN_ANGLE_DEG, estimate_arm_angle, lower_arms, raise_arms
+from .kind import NoKind, NotAGarment, classify, resolve
+from .params import FEATURES
+from .pose import arm_pose, lower_arms, raise_arms
 
 SUFFIXES = MESH_SUFFIXES
 FRAMES = FRAME_PRESETS
@@ -62,6 +73,7 @@ POSES = POSE_MODES
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01}
 MAKEHUMAN_FLOOR_Y = -0.82  # metres, y of the feet in MakeHuman's frame
 DEFAULT_MAX_FACES = 20_000
+HOOD_ABOVE = 0.08  # metres, the crown of a hood above the top of the head
 
 # file-name keywords -> category (first match wins, so the specific ones come first)
 _KEYWORDS = (
@@ -154,14 +166,46 @@ def from_canonical(vertices, report: dict) -> np.ndarray:
     return (v - np.asarray(report["translation_m"], dtype=np.float64)) / float(report["scale"])
 
 
+def _shape_and_category(mesh, category: str | None, name_category: str | None):
+    """(`kind.Shape` or None, category, how it was found) of a mesh (`garments.kind`)."""
+    try:
+        shape = classify(mesh)
+    except NoKind:
+        if not category:
+            raise
+        return None, category, "given"  # the openings fit no kind, but the caller says what it is
+    if category:
+        return shape, category, "given"
+    return (shape, *resolve(shape, name_category))
+
+
+def _y_landmark(shape, kind: str, cat: str, top_y: float, fr) -> tuple[float, str]:
+    """(y shift, description): bottoms put their waistband (the top of the mesh) at ``Frame.waist_y``; tops,
+    dresses and jumpsuits with square level cuffs (T-pose sleeves, on the arm axis) put the cuffs at
+    ``Frame.shoulder_y``, hooded ones the hood's crown ``HOOD_ABOVE`` above the head, others the top of the mesh
+    (collar, straps) at the base of the neck ``Frame.neck_y``."""
+    if kind in ("skirt", "pants"):
+        return fr.waist_y - top_y, f"top of the mesh (waistband) -> waist y={fr.waist_y}"
+    if shape is not None and shape.cuff_y is not None:
+        return fr.shoulder_y - shape.cuff_y, f"level sleeve cuffs -> shoulder y={fr.shoulder_y}"
+    hooded = FEATURES[cat].hood if cat in FEATURES else bool(shape is not None and shape.hood)
+    if hooded:
+        y = fr.head_top_y + HOOD_ABOVE
+        return y - top_y, f"top of the hood -> y={y:.2f} ({HOOD_ABOVE} m above the head)"
+    return fr.neck_y - top_y, f"top of the mesh (collar) -> neck y={fr.neck_y}"
+
+
 def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category: str | None = None,
-                       pose: str = "auto"):
+                       pose: str = "auto", name_category: str | None = None):
     """Scale and move ``mesh`` into the canonical frame; returns ``(aligned copy, report dict)``.
 
     ``frame`` is one of "auto", "canonical", "korosteleva", "makehuman", "smpl" and ``units`` one of "auto",
     "m", "dm", "cm" (see the module docstring for exactly what each does).  ``category`` picks the y landmark
     of the bounding-box rule (bottoms: waist; others: neck).  ``pose``: "auto" raises an A-pose top's arms to
-    the T-pose, "keep" leaves them (module docstring).
+    the T-pose, "keep" leaves them (module docstring).  Without ``category`` the category is read from the
+    mesh's shape (`garments.kind.classify`), refined by ``name_category`` (guessed from a file name) where that
+    fits the shape.  A mesh that is no garment (closed, one opening, or openings fitting no kind when no
+    ``category`` is given) raises `garments.kind.NotAGarment` (a ValueError).
     """
     if frame not in FRAMES:
         raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
@@ -181,32 +225,34 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
     v = v * scale
     fr = canonical_frame()
     lo, hi = v.min(0), v.max(0)
-    cat = category or "unknown"
+    scaled = mesh.copy()
+    scaled.vertices = v
+    shape, cat, cat_how = _shape_and_category(scaled, category, name_category)
+    kind = FEATURES[cat].kind if cat in FEATURES else shape.kind if shape is not None else "top"
     if frame == "canonical":
         shift, rule = np.zeros(3), "none (already canonical)"
     elif frame == "makehuman":
         shift, rule = np.array([0.0, -MAKEHUMAN_FLOOR_Y, 0.0]), f"y += {-MAKEHUMAN_FLOOR_Y} (MakeHuman feet -> floor)"
     elif frame == "smpl":
         shift, rule = np.array([0.0, fr.hip_y, 0.0]), f"y += {fr.hip_y} (SMPL pelvis -> canonical hip height)"
-    else:  # auto, korosteleva: bounding-box landmarks
+    else:  # auto, korosteleva: landmarks of the garment's shape
         centre = (lo + hi) / 2
-        target_top = fr.waist_y if is_bottom(cat) else fr.neck_y
-        shift = np.array([-centre[0], target_top - hi[1], -centre[2]])
-        rule = (f"bbox centred in x/z; top of bbox -> {'waist' if is_bottom(cat) else 'neck'} "
-                f"y={target_top} ({'bottom' if is_bottom(cat) else 'top'} garment, category {cat})")
+        dy, how = _y_landmark(shape, kind, cat, float(hi[1]), fr)
+        shift = np.array([-centre[0], dy, -centre[2]])
+        rule = f"bbox centred in x/z; {how} ({kind}, category {cat})"
     v = v + shift
     aligned = mesh.copy()
     aligned.vertices = v
     angle, pose_how = None, "kept as given (pose='keep')"
     if pose == "auto":
-        angle = None if is_bottom(cat) else estimate_arm_angle(aligned, fr)
-        if angle is None or angle < MIN_ANGLE_DEG:
-            pose_how = ("a bottom: no arms" if is_bottom(cat) else "no sleeves found" if angle is None else
-                        f"T-pose already (sleeves {angle:.1f} deg below horizontal)")
-            angle = None
+        if kind in ("skirt", "pants"):
+            pose_how = "a bottom: no arms"
         else:
-            aligned.vertices = raise_arms(v, angle, fr)
-            pose_how = f"arms raised from {angle:.1f} deg below horizontal to the T-pose"
+            angle, pose_how = arm_pose(aligned, fr, short=None if shape is None else shape.sleeves == "short")
+            if angle is None and pose_how == "no sleeves found" and shape is not None and shape.sleeves != "none":
+                pose_how = "T-pose kept: the sleeves hang beside the shoulders (none reaches out past them)"
+            if angle is not None:
+                aligned.vertices = raise_arms(v, angle, fr)
     v = np.asarray(aligned.vertices, dtype=np.float64)
     report = {
         "frame": frame, "units": units, "units_how": units_how, "scale": scale,
@@ -214,6 +260,7 @@ def align_to_canonical(mesh, frame: str = "auto", units: str = "auto", category:
         "bbox_in": [[float(x) for x in mesh.vertices.min(0)], [float(x) for x in mesh.vertices.max(0)]],
         "bbox_m": [[float(x) for x in v.min(0)], [float(x) for x in v.max(0)]],
         "height_m": float(np.ptp(v[:, 1])), "pose": pose_how, "arm_angle_deg": angle,
+        "category": cat, "category_how": cat_how, "shape": shape.describe() if shape is not None else None,
         "warnings": [],
     }
     if v[:, 1].min() < -0.05:
@@ -251,17 +298,22 @@ def prepare_mesh(path, frame: str = "auto", units: str = "auto", category: str |
         raise ValueError(f"max_faces must be at least 100, got {max_faces}")
     mesh = load_mesh_file(source)
     n_in = (int(len(mesh.vertices)), int(len(mesh.faces)))
-    cat = category or guess_category(path.stem if path.is_file() else path.name)
+    guess = guess_category(path.stem if path.is_file() else path.name)
     if units == "auto" and spec_units is not None:
         units = spec_units
-    aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=cat, pose=pose)
+    try:
+        aligned, report = align_to_canonical(mesh, frame=frame, units=units, category=category, pose=pose,
+                                             name_category=guess)
+    except NotAGarment as exc:
+        raise type(exc)(f"{source}: {exc}; pass --category to import it anyway" if isinstance(exc, NoKind)
+                        else f"{source}: {exc}") from None
+    cat = report["category"]
     if spec_units is not None:
         report["units_how"] = "from specification.json (properties.units_in_meter)"
     out = decimate(aligned, max_faces)
     parts = int(len(out.split(only_watertight=False)))
     report.update(file=str(source), format=source.suffix.lower()[1:], n_vertices_in=n_in[0], n_faces_in=n_in[1],
-                  n_faces=int(len(out.faces)), components=parts, category=cat,
-                  category_how="given" if category else "guessed from the name")
+                  n_faces=int(len(out.faces)), components=parts)
     if out is not aligned:
         report["decimated"] = f"{len(aligned.faces)} -> {len(out.faces)} faces (max_faces={max_faces})"
         report["warnings"].append(f"decimated from {len(aligned.faces)} to {len(out.faces)} faces")
