@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 
 from wordrobe_lite.cli import main as wordrobe
 from wordrobe_lite.fileio import atomic_write_bytes, read_json, write_json, write_obj, write_png
-from wordrobe_lite.garments import UNSEEN, generate
+from wordrobe_lite.garments import UNSEEN, build_garment
 from wordrobe_lite.garments.real import heldout_real_garments
 from wordrobe_lite.geometry.mesh import clean, load_mesh, sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops, major_parts
@@ -275,7 +275,7 @@ def main(argv=None) -> None:
             name = f"procedural_{cat}"
             if args.only and name not in args.only:
                 continue
-            gt = None if (work / f"{name}.obj").is_file() else generate(cat, FRESH_SEED + k).mesh
+            gt = None if (work / f"{name}.obj").is_file() else build_garment(cat, FRESH_SEED + k).mesh
             meta = {"kind": cat, "sleeve": "-", "garment": f"seed {FRESH_SEED + k}"}
             row = evaluate(name, gt, meta, work, ("canonical",), args.cached, tpose=True)
             if "canonical" in row:

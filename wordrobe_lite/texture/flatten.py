@@ -185,7 +185,7 @@ def distortion(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, chart: n
             "stretch_p95": round(wq(stretch, 0.95), 4), "flipped": round(float(w[sign <= 0].sum()), 5)}
 
 
-def _face_adjacency(f: np.ndarray) -> np.ndarray:
+def face_adjacency(f: np.ndarray) -> np.ndarray:
     """(E, 2) pairs of faces sharing an edge (interior edges of a manifold mesh)."""
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     fid = np.tile(np.arange(len(f)), 3)
@@ -212,7 +212,7 @@ def panel_labels(vertices: np.ndarray, faces: np.ndarray, axis: int = 2, smooth_
     area = 0.5 * np.linalg.norm(fn, axis=1)
     nz = fn[:, axis] / np.maximum(2 * area, 1e-30)
     label = (nz < 0).astype(np.int64)
-    adj = _face_adjacency(f)
+    adj = face_adjacency(f)
     confident = np.abs(nz) > 0.5
     for _ in range(smooth_iters):
         votes = np.zeros((nf, 2))

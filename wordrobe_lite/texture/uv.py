@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..geometry.mesh import clean
 from ..geometry.topology import face_components
-from .flatten import arap, lscm, panel_labels, signed_uv_areas
+from .flatten import arap, face_adjacency, lscm, panel_labels, signed_uv_areas
 from .raster import coverage_count
 
 
@@ -264,35 +264,15 @@ def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "she
     if len(f) == 0:
         raise ValueError("every face of the mesh is degenerate; nothing to unwrap")
     chart, n_charts = panel_labels(v, f)
-    nv = len(v)
-    keys = chart[:, None].astype(np.int64) * nv + f
-    uniq, inv = np.unique(keys.reshape(-1), return_inverse=True)
-    faces = inv.reshape(-1, 3).astype(np.int64)
-    src = uniq % nv
-    vchart = (uniq // nv).astype(np.int64)
-    uv = np.zeros((len(src), 2))
+    faces, src, vchart, uv, bad = _flatten_charts(v, f, chart, n_charts)
+    for axis in (0, 1):
+        if not bad.any():
+            break
+        # a panel that folds over itself (a hood's inside over the chest, a lapel): cut it again, at its
+        # silhouette seen from the side (then from above), and flatten the parts
+        chart, n_charts = _split_charts(v, f, chart, bad, axis)
+        faces, src, vchart, uv, bad = _flatten_charts(v, f, chart, n_charts)
     fchart = chart.astype(np.int64)
-    for c in range(n_charts):
-        fc = faces[fchart == c]
-        used = np.unique(fc)
-        local = np.searchsorted(used, fc)
-        p = v[src[used]]
-        if len(fc) < 1:
-            continue
-        flat = lscm(p, local)
-        if signed_uv_areas(flat, local).sum() < 0:   # a pinned flip: mirror back
-            flat[:, 0] = -flat[:, 0]
-        relaxed = arap(p, local, flat, iterations=ARAP_ITERATIONS)
-        if (signed_uv_areas(relaxed, local) <= 0).mean() <= (signed_uv_areas(flat, local) <= 0).mean():
-            flat = relaxed
-        # upright: the rotation that best takes the panel's UVs to its (x, y) seen from its own side
-        fn = np.cross(p[local[:, 1]] - p[local[:, 0]], p[local[:, 2]] - p[local[:, 0]])
-        back = fn[:, 2].sum() < 0
-        target = np.stack([-p[:, 0] if back else p[:, 0], p[:, 1]], axis=1)
-        a, b = flat - flat.mean(0), target - target.mean(0)
-        ang = np.arctan2((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum(), (a * b).sum())
-        rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
-        uv[used] = a @ rot.T
     flipped = signed_uv_areas(uv, faces) <= 0
     if flipped.mean() > 0.005:
         raise ValueError(f"{flipped.mean():.1%} of the panels' triangles fold over")
@@ -304,6 +284,68 @@ def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "she
         return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "garment panels, xatlas packing", src)
     return Atlas(v[src], faces, uv, fchart.astype(np.int32), int(n_charts), False, "garment panels", src)
 
+
+def _flatten_panel(p: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """One chart's UVs: the conformal map, relaxed towards uniform density, turned upright (see `panel_atlas`)."""
+    flat = lscm(p, local)
+    if signed_uv_areas(flat, local).sum() < 0:   # a pinned flip: mirror back
+        flat[:, 0] = -flat[:, 0]
+    relaxed = arap(p, local, flat, iterations=ARAP_ITERATIONS)
+    if (signed_uv_areas(relaxed, local) <= 0).mean() <= max((signed_uv_areas(flat, local) <= 0).mean(), 0.002):
+        flat = relaxed
+    # upright: the rotation that best takes the panel's UVs to its (x, y) seen from its own side
+    fn = np.cross(p[local[:, 1]] - p[local[:, 0]], p[local[:, 2]] - p[local[:, 0]])
+    back = fn[:, 2].sum() < 0
+    target = np.stack([-p[:, 0] if back else p[:, 0], p[:, 1]], axis=1)
+    a, b = flat - flat.mean(0), target - target.mean(0)
+    ang = np.arctan2((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum(), (a * b).sum())
+    rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    return a @ rot.T
+
+
+def _self_overlap(uv: np.ndarray, faces: np.ndarray, resolution: int = 256) -> float:
+    """Share of a chart's covered texels claimed by several of its triangles (the chart folds over itself)."""
+    lo, hi = uv.min(0), uv.max(0)
+    xy = (uv - lo) / max(float((hi - lo).max()), 1e-12) * (resolution - 1)
+    count = coverage_count(xy[faces], (resolution, resolution))
+    return float((count > 1).sum() / max(int((count >= 1).sum()), 1))
+
+
+def _flatten_charts(v, f, chart, n_charts):
+    """Split the mesh at the chart borders and flatten every chart; returns ``(faces, src, vchart, uv, bad)`` with
+    ``bad`` (n_charts,) True where a chart folds over or overlaps itself."""
+    nv = len(v)
+    keys = chart[:, None].astype(np.int64) * nv + f
+    uniq, inv = np.unique(keys.reshape(-1), return_inverse=True)
+    faces = inv.reshape(-1, 3).astype(np.int64)
+    src = uniq % nv
+    vchart = (uniq // nv).astype(np.int64)
+    uv = np.zeros((len(src), 2))
+    bad = np.zeros(n_charts, bool)
+    for c in range(n_charts):
+        fc = faces[chart == c]
+        if len(fc) == 0:
+            continue
+        used = np.unique(fc)
+        local = np.searchsorted(used, fc)
+        flat = _flatten_panel(v[src[used]], local)
+        uv[used] = flat
+        bad[c] = (signed_uv_areas(flat, local) <= 0).mean() > 0.005 or _self_overlap(flat, local) > 0.005
+    return faces, src, vchart, uv, bad
+
+
+def _split_charts(v, f, chart, bad, axis: int = 0):
+    """The ``bad`` charts cut again at their silhouette along ``axis`` (`flatten.panel_labels`; 0: seen from the
+    side, a front panel into its left and right halves); the others keep theirs.  Returns ``(chart, n_charts)``."""
+    out = chart.astype(np.int64).copy()
+    n = int(chart.max()) + 1
+    for c in np.nonzero(bad)[0]:
+        sel = np.nonzero(chart == c)[0]
+        sub, k = panel_labels(v, f[sel], axis=axis)
+        out[sel] = np.where(sub == 0, c, n + sub - 1)
+        n += k - 1
+    _, dense = np.unique(out, return_inverse=True)
+    return dense.astype(np.int32), int(dense.max()) + 1
 
 def xatlas_pack(uv: np.ndarray, faces: np.ndarray, resolution: int = 1024, padding: int = 4):
     """Repack the UV charts (islands of faces sharing UV vertices) of a non-overlapping layout with xatlas'
