@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..geometry.mesh import clean
 from ..geometry.topology import face_components
-from .flatten import arap, face_adjacency, lscm, panel_labels, signed_uv_areas
+from .flatten import arap, lscm, panel_labels, signed_uv_areas
 from .raster import coverage_count
 
 
