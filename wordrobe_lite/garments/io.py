@@ -170,10 +170,12 @@ def _shape_and_category(mesh, category: str | None, name_category: str | None):
     """(`kind.Shape` or None, category, how it was found) of a mesh (`garments.kind`)."""
     try:
         shape = classify(mesh)
-    except NoKind:
-        if not category:
-            raise
-        return None, category, "given"  # the openings fit no kind, but the caller says what it is
+    except NoKind as exc:
+        if category:
+            return None, category, "given"  # the openings fit no kind, but the caller says what it is
+        if name_category and name_category != "unknown":
+            return None, name_category, f"from the name: the openings fit no kind ({exc})"
+        raise
     if category:
         return shape, category, "given"
     return (shape, *resolve(shape, name_category))

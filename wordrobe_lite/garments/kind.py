@@ -49,6 +49,8 @@ LONG_SLEEVE = 0.3
 DRESS_LENGTH = 0.785
 #: A hood: cloth rising this far (m) above the top of the arm openings, narrower than ``HOOD_WIDTH`` at its top.
 HOOD_RISE, HOOD_WIDTH = 0.2, 0.3
+#: Two centred openings, the top one longer than the bottom one by this factor: a strapped top, not a skirt.
+STRAPPED_RATIO = 1.5
 #: Two centred openings whose perimeters differ by less than this ratio form a plain tube.
 TUBE_RATIO = 1.2
 #: A mesh thinner than this share of its size (its smallest principal extent) is a flat sheet.
@@ -180,6 +182,10 @@ def classify(mesh) -> Shape:
         near = max(abs(a["c"][0] - x0), abs(b["c"][0] - x0)) < LEG_X
         (legs if low and vertical and near else arms).append((a, b))
     front = [o for o in centred if o["y1"] - o["y0"] > FRONT_SHARE * height]
+    if legs and not arms and len(centred) - len(front) >= 2:
+        # legs leave no opening on the centre line below the waist; with a neck and a hem there, the low pair
+        # is a short top's sleeves hanging down (a crop top in A-pose)
+        arms, legs = legs, []
     front_ids = {id(o) for o in front}
     closed = [o for o in centred if id(o) not in front_ids]
     for o in centred:
@@ -227,6 +233,12 @@ def classify(mesh) -> Shape:
             bottom = min(o["y0"] for o in front + by_height[-1:])
             collar = hi[1] - (HOOD_RISE + 0.1 if hood else 0.0)
             kind = "dress" if (collar - bottom > DRESS_LENGTH and not front) else "top"
+    elif len(closed) == 2 and not front and by_height[0]["L"] > STRAPPED_RATIO * by_height[1]["L"]:
+        # the top opening far longer than the bottom one: neck and armholes joined between straps (a camisole,
+        # a halter top); no skirt's waist is longer than its hem
+        neck, hem = by_height
+        neck["role"], hem["role"] = "neck", "hem"
+        kind = "dress" if hi[1] - hem["y0"] > DRESS_LENGTH else "top"
     elif len(closed) == 2 and not front:
         kind = "skirt"
         waist, hem = by_height
