@@ -165,7 +165,7 @@ def test_front_view_of_an_empty_mesh_is_white():
 
 def test_level_slices_are_udfs_of_the_two_levels():
     torch.manual_seed(0)
-    model = GarmentUDF.from_config(config.LatentConfig.tiny()).eval()
+    model = GarmentUDF(config.LatentConfig.tiny()).eval()
     bounds = np.array([[-0.3, 0.8, -0.2], [0.3, 1.4, 0.2]])
     s = latent_figures.level_slices(model, np.zeros(model.latent_dim), bounds, n=12)
     assert s["udf_fine"].shape == (12, 12)

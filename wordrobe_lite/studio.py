@@ -49,6 +49,7 @@ from .generation import build_result, generate, load_models, prepare_geometry, s
 from .latent.edit import covariance_eigen, interpolate
 from .prompts import check_prompt
 from .text.edit import edit_latent
+from .texture.export import glb_bytes as export_glb
 from .texture.project import sample_bilinear
 
 #: Meshing resolution of the studio (cells along the cube side): about 2 cm voxels, a few seconds per decode.
@@ -413,7 +414,7 @@ class Studio:
         without rendering the preview; ValueError before any garment."""
         if self.current is None:
             raise ValueError("no garment yet: type a prompt and press Generate first")
-        return self.current.mesh.export(file_type="glb")
+        return export_glb(self.current.mesh)
 
     def glb_filename(self) -> str:
         """A file name for the download link, from the current garment's prompt."""
