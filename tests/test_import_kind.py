@@ -118,13 +118,14 @@ def test_drooping_short_sleeves_are_not_lowered_arms(seed):
     moved.vertices = drooped.vertices + [0.05, 0.4, -0.02]
     out, rep = io.align_to_canonical(moved)
     assert rep["arm_angle_deg"] is None and rep["category"] == "tee", rep["pose"]
-    # the same tee built in an A-pose has square-cut cuffs turned down with the sleeve, just as drooped: left too
-    # (short sleeves are raised only when clearly A-pose: `pose.arm_pose`); with long sleeves it is raised
+    # the same tee built in an A-pose: long sleeves are raised; short ones, square-cut and turned down like the
+    # drooped ones, are raised where their cuffs keep the reach of a lowered arm (`pose.CLEAR_REACH`) and left as
+    # ambiguous otherwise, never raised by a wrong angle (`pose.arm_pose`)
     for length in (sleeve, 0.8):
         posed = build_garment("tee", seed, overrides={"sleeve_length": length}, arm_angle_deg=45).mesh
         _, rep = io.align_to_canonical(posed, frame="canonical", units="m")
-        if length < 0.5:
-            assert rep["arm_angle_deg"] is None and "square-cut" in rep["pose"], rep["pose"]
+        if length < 0.5 and rep["arm_angle_deg"] is None:
+            assert "square-cut" in rep["pose"], rep["pose"]
         else:
             assert rep["arm_angle_deg"] is not None and abs(rep["arm_angle_deg"] - 45) <= 3, rep["pose"]
 

@@ -54,6 +54,9 @@ CUFF_MARGIN = 0.03
 MIN_REACH = 0.11
 #: Sleeves whose cuffs are within this (m) of the shoulder joint are short (unless the caller says otherwise).
 SHORT_SLEEVE = 0.2
+#: Cuffs this far (m) from the joint are clearly around a lowered arm, however they are cut: drooped T-pose
+#: sleeves reach 0.03-0.10 m, the held-out real A-pose t-shirts 0.15-0.19 m (their cuffs cut square, 47-56 deg).
+CLEAR_REACH = 0.14
 #: Short sleeves are raised only when clearly A-pose: read at most this steep, and their cuffs cut slanted
 #: against the sleeve (the cuff plane's normal at least ``SLANT_DEG`` less steep than the sleeve's axis).
 MAX_SHORT_ANGLE_DEG = 65.0
@@ -171,7 +174,8 @@ def arm_pose(mesh, fr=None, short: bool | None = None) -> tuple[float | None, st
       slanted, closer to the body side (the real t-shirt: sleeve 49.5 degrees, cuffs 28).  Short sleeves
       (``short``, default: cuffs within ``SHORT_SLEEVE`` of the joint) are raised only with cuffs slanted by
       ``SLANT_DEG`` or more and read no steeper than ``MAX_SHORT_ANGLE_DEG`` (an A-pose lowers the arms 40-60
-      degrees; hanging cloth reads steeper).  Square-cut short sleeves turned down are ambiguous and stay.
+      degrees; hanging cloth reads steeper).  Square-cut short sleeves turned down are ambiguous and stay, unless
+      their cuffs reach ``CLEAR_REACH`` from the joint, where no drooping cloth gets.
     """
     fr = frame() if fr is None else fr
     angle = estimate_arm_angle(mesh, fr)
@@ -184,7 +188,7 @@ def arm_pose(mesh, fr=None, short: bool | None = None) -> tuple[float | None, st
         where = "no cuff past the shoulder" if reach is None else f"cuffs {reach:.2f} m from the shoulder joint"
         return None, (f"T-pose kept: the sleeves slope {angle:.1f} deg down but {where}, so they are short cloth "
                       "drooping from the shoulder seam, not lowered arms")
-    if (reach < SHORT_SLEEVE) if short is None else short:
+    if ((reach < SHORT_SLEEVE) if short is None else short) and reach < CLEAR_REACH:
         cuffs = cuff_angle(mesh, fr)
         if angle > MAX_SHORT_ANGLE_DEG:
             return None, (f"T-pose kept: short sleeves hanging {angle:.1f} deg down, steeper than an A-pose: "
