@@ -303,7 +303,7 @@ def _flatten_panel(p: np.ndarray, local: np.ndarray) -> np.ndarray:
     return a @ rot.T
 
 
-def _self_overlap(uv: np.ndarray, faces: np.ndarray, resolution: int = 256) -> float:
+def _self_overlap(uv: np.ndarray, faces: np.ndarray, resolution: int = 512) -> float:
     """Share of a chart's covered texels claimed by several of its triangles (the chart folds over itself)."""
     lo, hi = uv.min(0), uv.max(0)
     xy = (uv - lo) / max(float((hi - lo).max()), 1e-12) * (resolution - 1)
