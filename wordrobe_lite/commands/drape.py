@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..sim.drape import PRESETS, DrapeConfig, DrapeError, drape, import_newton, write_outputs
+from ..sim.drape import PRESETS, DrapeConfig, DrapeError, drape, write_outputs
 from ..texture.export import load_mesh
 
 
@@ -58,9 +58,9 @@ def run(args: argparse.Namespace) -> int:
 
 def drape_and_write(mesh, config, out, source: str, quiet: bool = False):
     """Drape ``mesh`` and write its files into ``out`` (also ``wordrobe generate --drape``); returns ``(paths,
-    DrapeResult)``.  A garment that cannot be draped, or a missing simulator, raises ValueError (one line)."""
+    DrapeResult)``.  A garment that cannot be draped (checked first), or a missing simulator, raises ValueError
+    (one line)."""
     try:
-        import_newton()
         progress = None if quiet else (
             lambda k, n: print(f"\rdrape: frame {k}/{n}", end="", file=sys.stderr, flush=True))
         result = drape(mesh, config, progress=progress)
