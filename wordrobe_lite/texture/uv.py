@@ -238,14 +238,7 @@ def projection_atlas(mesh, resolution: int = 1024, padding: int = 4, smooth_iter
     uv = np.einsum("nij,nj->ni", b, v[src])
     # rotate each chart to its principal axes (a rotation keeps the orientation)
     uv = _rotate_to_principal_axes(uv, vchart, n_charts)
-    uv = _shelf_pack_charts(uv, vchart, n_charts, resolution, padding)
-    if pack == "xatlas":
-        vmap, faces, uv = xatlas_pack(uv, faces, resolution, padding)
-        src = src[vmap]
-        chart = _charts_from_faces(faces, len(vmap))
-        return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "projection charts, xatlas packing", src)
-    return Atlas(v[src], faces, uv, chart.astype(np.int32), int(n_charts), False,
-                 "projection charts", src)
+    return _packed_atlas(v, src, faces, uv, chart, vchart, n_charts, resolution, padding, pack, "projection charts")
 
 
 def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "shelf") -> Atlas:
@@ -272,17 +265,22 @@ def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "she
         # silhouette seen from the side (then from above), and flatten the parts
         chart, n_charts = _split_charts(v, f, chart, bad, axis)
         faces, src, vchart, uv, bad = _flatten_charts(v, f, chart, n_charts)
-    fchart = chart.astype(np.int64)
     flipped = signed_uv_areas(uv, faces) <= 0
     if flipped.mean() > 0.005:
         raise ValueError(f"{flipped.mean():.1%} of the panels' triangles fold over")
+    return _packed_atlas(v, src, faces, uv, chart, vchart, n_charts, resolution, padding, pack, "garment panels")
+
+
+def _packed_atlas(v, src, faces, uv, chart, vchart, n_charts, resolution, padding, pack, what) -> Atlas:
+    """Charts laid out flat (``uv`` in chart units) packed into the unit square by shelves, then by xatlas' packer
+    with ``pack="xatlas"``; ``what`` names the unwrap in ``Atlas.reason``."""
     uv = _shelf_pack_charts(uv, vchart, n_charts, resolution, padding)
     if pack == "xatlas":
         vmap, faces, uv = xatlas_pack(uv, faces, resolution, padding)
         src = src[vmap]
         chart = _charts_from_faces(faces, len(vmap))
-        return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, "garment panels, xatlas packing", src)
-    return Atlas(v[src], faces, uv, fchart.astype(np.int32), int(n_charts), False, "garment panels", src)
+        return Atlas(v[src], faces, uv, chart, int(chart.max()) + 1, False, f"{what}, xatlas packing", src)
+    return Atlas(v[src], faces, uv, np.asarray(chart, np.int32), int(n_charts), False, what, src)
 
 
 def _flatten_panel(p: np.ndarray, local: np.ndarray) -> np.ndarray:
