@@ -19,7 +19,6 @@ Conventions
 """
 from __future__ import annotations
 
-import sys
 import warnings
 from typing import NamedTuple
 
@@ -67,14 +66,13 @@ class UDFFunction:
         self.torch_in = False
         self.device, self.dtype = None, None
         self.user_device = device
-        torch = sys.modules.get("torch")
-        if torch is not None and isinstance(udf_fn, torch.nn.Module):
-            self._use_torch(torch)
+        if isinstance(udf_fn, torch.nn.Module):
+            self._use_torch()
         self.autograd = autograd
         self.n_values = 0
         self.n_grads = 0
 
-    def _use_torch(self, torch) -> None:
+    def _use_torch(self) -> None:
         self.torch_in = True
         self.device, self.dtype = torch.device("cpu"), torch.float32
         if isinstance(self.fn, torch.nn.Module):
@@ -110,9 +108,7 @@ class UDFFunction:
             try:
                 out = self.fn(pts)
             except Exception as err:  # a torch-only callable given a numpy array
-                if torch is None:
-                    raise
-                self._use_torch(torch)
+                self._use_torch()
                 try:
                     with torch.no_grad():
                         out = self.fn(self._to_input(pts))
@@ -159,10 +155,8 @@ class UDFFunction:
         return normalize(g)
 
     def _autograd(self, pts: np.ndarray) -> np.ndarray | None:
-        if torch is None:
-            return None
         if not self.torch_in:
-            self._use_torch(torch)
+            self._use_torch()
         g = np.empty((len(pts), 3))
         for s in range(0, len(pts), self.batch):
             x = torch.as_tensor(pts[s : s + self.batch], dtype=self.dtype, device=self.device)

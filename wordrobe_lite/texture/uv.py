@@ -392,11 +392,11 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
                                    vertices=atlas.vertices)
         except ValueError as exc:
             ok, why = False, str(exc)
-        if ok or unwrap == "panels":
-            if not ok:
-                raise ValueError(f"the garment-panel atlas failed: {why}; use unwrap='auto' or 'xatlas'")
+        if ok:
             atlas.reason = f"{atlas.reason} ({reason})"
             return atlas
+        if unwrap == "panels":
+            raise ValueError(f"the garment-panel atlas failed: {why}; use unwrap='auto' or 'xatlas'")
         reason = f"{reason}; garment panels rejected: {why}"
     if unwrap in ("auto", "projection"):
         atlas = projection_atlas(mesh, resolution=resolution, padding=padding, pack=pack)
