@@ -1,17 +1,22 @@
-"""Does the garment match the words?  The prompt suite of `wordrobe_lite.text.prompt_suite` for the weakly
-supervised and the text-supervised mapping (notebook 03_text_to_garment).
+"""Does the garment match the words?  Everyday words of the garment lexicon, scored on decoded meshes (notebook 03).
 
-For each mapping: category prompts for all 19 categories (paraphrases the training captions never use) classified
-by the nearest training latent (of the predicted latent, and of the decoded mesh encoded again), attribute pairs
-(mini vs maxi, long vs short sleeves, with vs without a hood, loose vs fitted) measured on the nearest training
-garment's design parameters and on the decoded mesh; top-1 / top-3 / kind top-1 and pair accuracy with chance.
+Prompts are written from one split of `wordrobe_lite.garments.lexicon` (`wordrobe_lite.text.word_suite`): every
+noun alone, every modifier with two nouns, and combinations of a noun with two or three modifiers.  *Held-out*
+words never appear in a training caption (of the embedder or the mapping); *dev* words chose the default.  Each
+prompt goes the product's way (text embedding -> code -> MeshUDF decoding at ``--resolution``) under each method:
 
-Writes ``results/text2garment.json``, ``results/text2garment.md`` and ``results/text2garment.png`` (a gallery of
-decoded prompts, one row per mapping).  The mappings default to the L1 weak and L1 text runs of
-``experiments/mapping_losses.py`` (run it first), or name them:
+* ``paper``: WordRobe's weakly supervised ``MLP_map`` alone (§3.2);
+* ``nearest``: the same code moved onto its nearest training codes (`wordrobe_lite.text.prior.nearest`);
+* ``retrieval``: the retrieval prior over the training captions (`wordrobe_lite.text.prior.retrieve`; the default
+  of ``wordrobe generate``).
 
-    python experiments/text2garment_eval.py --runs runs/mapping_losses --resolution 64 --threads 2
-    python experiments/text2garment_eval.py --mapping weak=pretrained --mapping text=runs/x --resolution 64
+Each decoded mesh is read by shape (`wordrobe_lite.garments.measure`: kind, sleeves, hem, hood) and scored against
+what its words ask for; chance is a training garment drawn at random.  Also counted: pieces over 1 % of the area,
+whether the openings read as a garment of the measured kind (`wordrobe_lite.garments.kind.classify`), and how far
+the code lies from the training codes (nearest-code distance over the training codes' own nearest-neighbour
+distance).  Writes ``OUT.json``, ``OUT.md`` and ``OUT.png`` (a gallery of held-out prompts, one row per method).
+
+    python experiments/text2garment_eval.py --split dev --split heldout --resolution 128 --threads 2
 """
 from __future__ import annotations
 
@@ -21,46 +26,161 @@ import sys
 import time
 from pathlib import Path
 
-#: Prompts of the gallery figure.
-GALLERY = ("a pair of slacks", "a mini skirt", "a maxi skirt", "a long-sleeved t-shirt", "a short-sleeved t-shirt",
-           "a jacket with a hood", "a sleeveless dress", "a boiler suit with sleeves")
+import numpy as np
+
+METHODS = ("paper", "nearest", "retrieval")
+GALLERY_N = 8
 
 
-def gallery_png(meshes: dict, path, size: int = 128) -> Path:
-    """One row per mapping, one front view per gallery prompt (all of them suite prompts), labelled."""
+def code_for(method: str, t2g, bank, psi, prior_config):
+    from wordrobe_lite.text import prior as P
+
+    z_map = np.asarray(t2g.mapping(psi[None])[0], np.float64)
+    if method == "paper":
+        return z_map
+    if method == "nearest":
+        return P.nearest(bank, z_map, prior_config).z
+    if method == "retrieval":
+        return P.retrieve(bank, psi, prior_config).z
+    raise ValueError(f"unknown method {method!r}")
+
+
+def evaluate(t2g, bank, prompts, methods, resolution: int, prior_config, progress: bool = True):
+    from tqdm.auto import tqdm
+
+    from wordrobe_lite.garments.kind import NotAGarment, classify
+    from wordrobe_lite.garments.measure import shape_attributes
+    from wordrobe_lite.geometry.topology import major_parts
+    from wordrobe_lite.text import prior as P
+    from wordrobe_lite.text.word_suite import score
+
+    rows, meshes = [], {}
+    psis = np.asarray(t2g.embedder.embed_text([p.text for p in prompts]), np.float64)
+    for method in methods:
+        for p, psi in tqdm(list(zip(prompts, psis)), desc=method, disable=not progress):
+            z = code_for(method, t2g, bank, psi, prior_config)
+            mesh = t2g.space.decode(z, resolution=int(resolution))
+            row = {"method": method, "prompt": p.text, "group": p.group, "words": list(p.words),
+                   "expected": {k: sorted(map(str, v)) for k, v in p.expected.items()},
+                   "manifold_ratio": round(P.manifold_distance(bank, z)["ratio"], 3)}
+            if len(mesh.faces) == 0:
+                row.update(measured=None, right={k: False for k in [*p.expected, "all"]}, pieces=0, openings_ok=False)
+            else:
+                m = shape_attributes(mesh)
+                try:
+                    shape = classify(mesh)
+                    ok = {"pants": ("trousers", "shorts")}.get(shape.kind, (shape.kind,))
+                    openings_ok = m["kind"] in ok
+                except NotAGarment:
+                    openings_ok = False
+                row.update(measured=m, right=score(p, m), pieces=int(major_parts(mesh, 0.01)), openings_ok=openings_ok)
+            rows.append(row)
+            meshes[(method, p.text)] = mesh
+    return rows, meshes
+
+
+def tally(rows, key_fn):
+    out: dict = {}
+    for r in rows:
+        for k, v in r["right"].items():
+            key = (*key_fn(r), k)
+            a, n = out.get(key, (0, 0))
+            out[key] = (a + int(v), n + 1)
+    return out
+
+
+def pct(a_n) -> str:
+    if not a_n or a_n[1] == 0:
+        return "-"
+    return f"{100 * a_n[0] / a_n[1]:.0f} % ({a_n[0]}/{a_n[1]})"
+
+
+def markdown(rows, chances: dict, splits, methods, command: str, resolution: int, lexicon_stats: dict) -> str:
+    attrs = ("kind", "sleeve", "hem", "hood", "all")
+    t = tally(rows, lambda r: (r["split"], r["method"]))
+    g = tally(rows, lambda r: (r["split"], r["method"], r["group"]))
+    lines = ["# Text -> garment: does the garment match the words?", "",
+             f"Command: `{command}`", "",
+             f"Prompts written from the garment lexicon (`wordrobe_lite.garments.lexicon`: {lexicon_stats['words']} "
+             f"words, {lexicon_stats['heldout']} held out, {lexicon_stats['dev']} for development; "
+             f"{lexicon_stats['unsupported']} words of things it cannot make, answered with a warning) by "
+             "`wordrobe_lite.text.word_suite`: every noun of the split alone, every modifier with two nouns, and 60 "
+             "combinations of a noun with 2-3 modifiers (at least one word of the split).  *Held-out* words never "
+             "appear in any training caption of the embedder or the mapping; *dev* words chose the default.  Each "
+             f"prompt is decoded (MeshUDF {resolution}^3) and the mesh read by shape "
+             "(`wordrobe_lite.garments.measure`); an attribute is right when the measured class is one the words "
+             "allow, a prompt when all its attributes are.  Chance: a training garment drawn at random.", "",
+             "Methods: **paper** = WordRobe's weakly supervised MLP_map (§3.2); **nearest** = its code moved onto the "
+             "nearest training codes; **retrieval** = the retrieval prior over the training captions "
+             "(`wordrobe_lite.text.prior`, the default of `wordrobe generate`).", ""]
+    for split in splits:
+        lines += [f"## {split} words", "", "| method | kind | sleeve | hem | hood | every attribute | one piece | "
+                  "openings of its kind | code off the manifold (median ratio) |", "|---|---|---|---|---|---|---|---|---|"]
+        for m in methods:
+            rs = [r for r in rows if r["split"] == split and r["method"] == m]
+            piece = sum(r["pieces"] == 1 for r in rs)
+            op = sum(bool(r["openings_ok"]) for r in rs)
+            ratio = float(np.median([r["manifold_ratio"] for r in rs])) if rs else float("nan")
+            lines.append(f"| {m} | " + " | ".join(pct(t.get((split, m, a))) for a in attrs) +
+                         f" | {piece}/{len(rs)} | {op}/{len(rs)} | {ratio:.2f} |")
+        ch = chances[split]
+        lines.append("| chance | " + " | ".join(f"{100 * ch.get(a, float('nan')):.0f} %" for a in attrs) +
+                     " | | | |")
+        lines += ["", "By prompt group (every attribute right):", "", "| method | nouns | modifiers | combinations |",
+                  "|---|---|---|---|"]
+        for m in methods:
+            lines.append(f"| {m} | " + " | ".join(pct(g.get((split, m, grp, "all")))
+                                                   for grp in ("noun", "modifier", "combination")) + " |")
+        lines += ["", "Per prompt (**x** marks an attribute the mesh gets wrong):", "",
+                  "| prompt | asks | " + " | ".join(methods) + " |", "|---|---|" + "---|" * len(methods)]
+        prompts = list(dict.fromkeys(r["prompt"] for r in rows if r["split"] == split))
+        for p in prompts:
+            cells = []
+            asks = None
+            for m in methods:
+                r = next(x for x in rows if x["split"] == split and x["method"] == m and x["prompt"] == p)
+                asks = asks or ", ".join(f"{k} {'/'.join(v)}" for k, v in r["expected"].items())
+                meas = r["measured"] or {}
+                cells.append(", ".join((f"**x {k}: {meas.get(k)}**" if not ok else "ok")
+                                       for k, ok in r["right"].items() if k != "all" and not ok) or "ok")
+            lines.append(f"| {p} | {asks} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def gallery_png(meshes, prompts, methods, path, size: int = 128):
     from PIL import Image, ImageDraw
 
     from wordrobe_lite import fileio
     from wordrobe_lite.text.garment import shaded_view
 
-    names = list(meshes)
-    label_w, head = 90, 28
-    canvas = Image.new("RGB", (label_w + size * len(GALLERY), head + size * len(names)), (255, 255, 255))
+    label_w, head = 70, 30
+    canvas = Image.new("RGB", (label_w + size * len(prompts), head + size * len(methods)), (255, 255, 255))
     draw = ImageDraw.Draw(canvas)
-    for j, p in enumerate(GALLERY):
-        words = p.split()
-        draw.text((label_w + j * size + 2, 2), " ".join(words[:3]), fill=(0, 0, 0))
-        draw.text((label_w + j * size + 2, 14), " ".join(words[3:]), fill=(0, 0, 0))
-    for i, name in enumerate(names):
-        draw.text((4, head + i * size + size // 2), name, fill=(0, 0, 0))
-        for j, p in enumerate(GALLERY):
-            m = meshes[name].get(p)
-            if m is not None and len(m.faces):
-                canvas.paste(Image.fromarray(shaded_view(m, 0.0, size)), (label_w + j * size, head + i * size))
+    for j, p in enumerate(prompts):
+        w = p.split()
+        draw.text((label_w + j * size + 2, 2), " ".join(w[:3]), fill=(0, 0, 0))
+        draw.text((label_w + j * size + 2, 15), " ".join(w[3:7]), fill=(0, 0, 0))
+    for i, m in enumerate(methods):
+        draw.text((4, head + i * size + size // 2), m, fill=(0, 0, 0))
+        for j, p in enumerate(prompts):
+            mesh = meshes.get((m, p))
+            if mesh is not None and len(mesh.faces):
+                canvas.paste(Image.fromarray(shaded_view(mesh, 0.0, size)), (label_w + j * size, head + i * size))
     return fileio.write_png(path, canvas)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--mapping", action="append", default=None, metavar="NAME=RUN",
-                    help="a mapping to evaluate (run folder, model file or 'pretrained'); repeatable")
-    ap.add_argument("--runs", default="runs/mapping_losses",
-                    help="runs of experiments/mapping_losses.py (used when no --mapping is given)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of those runs")
-    ap.add_argument("--latent", default=None, help="latent model (default: what the mappings were trained against)")
-    ap.add_argument("--pairs", default=None, help="pairs cache of the mappings (default: their recorded settings)")
-    ap.add_argument("--resolution", type=int, default=64, help="MeshUDF resolution of the decoded prompts")
-    ap.add_argument("--no-decode", action="store_true", help="latent-only measures (seconds instead of minutes)")
+    ap.add_argument("--split", action="append", choices=("dev", "heldout", "train"), default=None,
+                    help="lexicon split(s) to write prompts from (default: dev and heldout)")
+    ap.add_argument("--method", action="append", choices=METHODS, default=None, help="default: all three")
+    ap.add_argument("--mapping", default=None, help="mapping model file or run (default: the shipped one)")
+    ap.add_argument("--pairs", default=None, help="pairs cache of the mapping (for a mapping without a bank)")
+    ap.add_argument("--resolution", type=int, default=128, help="MeshUDF resolution of the decoded prompts")
+    ap.add_argument("--combinations", type=int, default=60, help="combination prompts per split")
+    ap.add_argument("--k", type=int, default=None, help="prior: garments mixed (default: the mapping's)")
+    ap.add_argument("--temperature", type=float, default=None, help="prior: softmax temperature")
     ap.add_argument("--out", default="results/text2garment", help="writes OUT.json, OUT.md and OUT.png")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--no-progress", action="store_true")
@@ -71,45 +191,47 @@ def main(argv=None) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     from wordrobe_lite import fileio
+    from wordrobe_lite.garments import lexicon
     from wordrobe_lite.text.garment import Text2Garment
     from wordrobe_lite.text.map_train import pairs_for_mapping
-    from wordrobe_lite.text.prompt_suite import evaluate_prompts, results_markdown
+    from wordrobe_lite.text.prior import Bank, PriorConfig
+    from wordrobe_lite.text.word_suite import bank_attributes, chance, lexicon_prompts
 
-    specs = args.mapping or [f"weak=runs/mapping_losses/l1_weak_s{args.seed}".replace("runs/mapping_losses", args.runs),
-                             f"text=runs/mapping_losses/l1_text_s{args.seed}".replace("runs/mapping_losses", args.runs)]
-    results, meshes, timings = {}, {}, {}
-    t2g = None
-    for spec in specs:
-        name, _, where = spec.partition("=")
-        if not where:
-            raise SystemExit(f"--mapping takes NAME=RUN, got {spec!r}")
-        if where != "pretrained" and not Path(where).exists():
-            raise SystemExit(f"{where} does not exist: run experiments/mapping_losses.py first or pass --mapping")
-        t0 = time.perf_counter()
-        if t2g is None:
-            t2g = Text2Garment.load(None if where == "pretrained" else where, latent=args.latent)
-        else:                                                 # same embedder and latent model, checked
-            from wordrobe_lite.text.mapping import load_mapping
-
-            t2g = Text2Garment(load_mapping(None if where == "pretrained" else where), t2g.embedder, t2g.space)
-        pairs = pairs_for_mapping(t2g.mapping, t2g.embedder, t2g.space, args.pairs, progress=not args.no_progress)
-        res = evaluate_prompts(t2g.mapping, t2g.embedder, t2g.space, pairs, resolution=args.resolution,
-                               decode=not args.no_decode, progress=not args.no_progress, keep_meshes=True)
-        meshes[name] = res.pop("meshes", {})
-        timings[name] = round(time.perf_counter() - t0, 1)
-        results[name] = res
-        c, a = res["category"]["latent"], res["attributes"]
-        print(f"{name}: category top-1 {c['top1']:.0%} top-3 {c['top3']:.0%}; attribute pairs params "
-              f"{a['params']:.0%} geometry {a['geometry'] if a['geometry'] is None else format(a['geometry'], '.0%')}"
-              f" ({timings[name]:.0f} s)", flush=True)
+    splits = args.split or ["dev", "heldout"]
+    methods = args.method or list(METHODS)
+    t0 = time.perf_counter()
+    t2g = Text2Garment.load(args.mapping)
+    bank = t2g.mapping.bank
+    if bank is None:
+        bank = Bank.from_pairs(pairs_for_mapping(t2g.mapping, t2g.embedder, t2g.space, args.pairs,
+                                                 progress=not args.no_progress))
+    cfg = t2g.mapping.prior
+    cfg = PriorConfig(cfg.mode, args.k or cfg.k, args.temperature or cfg.temperature)
+    battrs = bank_attributes(bank)
+    rows, meshes, chances, gallery = [], {}, {}, {}
+    for split in splits:
+        prompts = lexicon_prompts(split, combinations=args.combinations)
+        chances[split] = chance(prompts, battrs)
+        r, m = evaluate(t2g, bank, prompts, methods, args.resolution, cfg, progress=not args.no_progress)
+        for x in r:
+            x["split"] = split
+        rows += r
+        meshes.update(m)
+        if split == splits[-1]:
+            step = max(len(prompts) // GALLERY_N, 1)
+            gallery = [p.text for p in prompts[::step][:GALLERY_N]]
     command = "python experiments/text2garment_eval.py " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    stats = {"words": len(lexicon.WORDS), "heldout": len(lexicon.words(split="heldout")),
+             "dev": len(lexicon.words(split="dev")), "unsupported": len(lexicon.UNSUPPORTED)}
+    md = markdown(rows, chances, splits, methods, command, args.resolution, stats)
     out = Path(args.out)
-    fileio.write_json(out.with_suffix(".json"), {"results": results, "timings_s": timings, "command": command})
-    fileio.atomic_write_bytes(out.with_suffix(".md"), results_markdown(results, command=command).encode("utf-8"))
-    if not args.no_decode:
-        print(f"wrote {gallery_png(meshes, out.with_suffix('.png'))}")
-    print(results_markdown(results, command=command))
+    fileio.write_json(out.with_suffix(".json"), {
+        "command": command, "resolution": args.resolution, "prior": cfg.to_dict(), "lexicon": stats,
+        "chance": chances, "rows": rows, "wall_s": round(time.perf_counter() - t0, 1)})
+    fileio.atomic_write_bytes(out.with_suffix(".md"), md.encode("utf-8"))
+    print(f"wrote {gallery_png(meshes, gallery, methods, out.with_suffix('.png'))}")
+    print(md.split("Per prompt")[0])
     return 0
 
 

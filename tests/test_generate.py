@@ -157,7 +157,7 @@ def test_sketch_gives_the_shape_and_the_prompt_the_texture(models):
     from wordrobe_lite.text.embedders.images import load_image
 
     t2g = models.garment
-    assert np.allclose(res.latent, t2g.mapping(t2g.embed_picture(load_image(SKETCH))[None])[0])
+    assert np.allclose(res.latent, t2g.mapping.image_code(t2g.embed_picture(load_image(SKETCH))).z)
     assert res.report["geometry_prompt"] is None and res.report["texture_prompt"] == "blue denim"
     assert res.report["sketch"] == str(SKETCH.resolve()) and res.report["texture"]["understood"]["pattern"] == "denim"
     assert res.preview().shape[1] == 4 * 256      # sketch | front | back | 3/4
@@ -303,3 +303,20 @@ def test_prepare_geometry_closes_pinholes_but_no_opening(fakes):
     # the tube's own openings are never closed
     out2, info2 = G.prepare_geometry(tube, None)
     assert info2["holes_filled"] == 0 and len(boundary_loops(out2)) == 2
+
+
+def test_everyday_words_come_back_as_their_garment_and_odd_words_are_warned_about(models, tmp_path, capsys):
+    """The retrieval prior keeps a prompt among the training garments of one category: "a pair of jeans" is
+    trousers with parted legs (not the webbed mean of trousers and skirts the paper's MLP_map gives), and a word
+    for something the categories cannot make gets a warning that names the nearest garment."""
+    from wordrobe_lite.garments.measure import shape_attributes
+
+    res = G.generate("a pair of jeans", resolution=64, models=models, texture_resolution=TEX)
+    cats = {g["category"] for g in res.report["prior"]["garments"]}
+    assert res.report["prior"]["mode"] == "retrieval" and cats <= {"pants_straight_sides", "wb_pants_straight"}
+    assert shape_attributes(res.decoded)["kind"] == "trousers"
+    paper = G.generate("a pair of jeans", resolution=64, models=models, texture_resolution=TEX, prior="none")
+    assert paper.report["prior"]["garments"] == [] and not np.allclose(paper.latent, res.latent)
+    assert run(["generate", "a red bikini", "--out", str(tmp_path / "b"), *FAST]) == 0
+    assert "'bikini' is not a garment this model can make" in capsys.readouterr().out
+    assert "the nearest is a crop top" in json.loads((tmp_path / "b" / "report.json").read_text())["warnings"][0]

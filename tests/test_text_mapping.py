@@ -277,6 +277,26 @@ def test_mapping_exports_to_onnx_with_parity(small, tmp_path):
     assert onnx_parity(m.net, path, (x,)) <= 1e-4
 
 
+def test_a_mapping_with_a_bank_keeps_codes_among_its_training_garments(small, tmp_path):
+    from wordrobe_lite.text.prior import Bank
+
+    p, run, plain = small
+    bank = Bank.from_pairs(p)
+    path = export_asset(run, tmp_path / "with_bank.pt", bank=bank)
+    m, paper = load_mapping(path), load_mapping(plain)
+    assert m.prior.mode == "retrieval" and len(m.bank) == int((~p.test).sum())
+    assert paper.bank is None and paper.prior.mode == "none"
+    psi = p.text[0, 0]
+    code = m.text_code(psi)                            # the caption's own garment comes first
+    assert m.bank.ids[code.indices[0]] == p.ids[0] and abs(code.weights.sum() - 1) < 1e-6
+    assert len({int(m.bank.category[i]) for i in code.indices}) == 1
+    assert np.allclose(m.text_code(psi, "none").z, paper(psi))
+    img = m.image_code(p.psi[0, 0])
+    assert np.allclose(img.z, (img.weights[:, None] * m.bank.phi[img.indices]).sum(0), atol=1e-5)
+    with pytest.raises(ValueError, match="bank"):
+        paper.text_code(psi, "retrieval")
+
+
 # ----------------------------------------------------------------------------------------------------- CLI
 def _leftovers(folder):
     return sorted(p.name for p in folder.iterdir() if p.name.startswith((".tmp-", ".old-")))
@@ -474,6 +494,7 @@ def test_train_mapping_cli_on_a_dataset_folder_exports_and_resumes(fakes, models
     assert "held-out MSE" in capsys.readouterr().out
     m = load_mapping(tmp_path / "m.pt")
     assert m.config.supervision == "weak" and m.info["pairs"]["n_test"] == 1 and m.info["pairs"]["n_train"] == 5
+    assert len(m.bank) == 5 and m.prior.mode == "retrieval"          # the prior's bank: the training garments
     assert main(args) == 2 and "--resume" in capsys.readouterr().err
     assert main(args + ["--resume"]) == 0                                   # finished: nothing left to do
     assert main(args + ["--resume", "--loss", "l2"]) == 2

@@ -59,6 +59,7 @@ from . import __version__, fileio
 from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
 from .geometry.mesh import clean, compact, face_areas
+from .garments.lexicon import prompt_warnings
 from .geometry.topology import boundary_loops, face_components, fill_small_holes, n_components
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
@@ -419,14 +420,16 @@ def texture_geometry(geometry, prompt: str, generator, resolution: int, seed: in
 def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedural", embedder: str | None = None,
              geometry_prompt: str | None = None, texture_prompt: str | None = None, sketch=None, models=None,
              progress: bool = False, texture_resolution: int = TEXTURE_RESOLUTION,
-             simplify_faces: int | None = SIMPLIFY_FACES) -> Result:
+             simplify_faces: int | None = SIMPLIFY_FACES, prior: str | None = None) -> Result:
     """A textured garment from a prompt (module docstring).
 
     ``geometry_prompt`` / ``texture_prompt``: the shape from one, the texture from the other (default: both are
     ``prompt``); ``sketch`` (an image path or array): the shape from the sketch's image embedding, the texture
     from the prompt.  ``seed`` seeds the texture (the shape is a function of the prompt).  ``backend``:
     "procedural" (embedded), "controlnet" (local Stable Diffusion + depth ControlNet weights) or a generator
-    object.  ``models``: `load_models` output (or a Text2Garment), loaded once for many garments (``backend`` and
+    object.  ``prior``: how the embedding becomes a code ("retrieval", "nearest" or "none" = the paper's MLP_map
+    alone; default: the mapping's own, `wordrobe_lite.text.prior`).  ``models``: `load_models` output (or a
+    Text2Garment), loaded once for many garments (``backend`` and
     ``embedder`` must then agree with them); None loads the shipped ones.  ``simplify_faces`` None keeps the
     decoded mesh as it is.  Same inputs give the same result.
     """
@@ -450,7 +453,8 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = time.perf_counter()
     psi = t2g.embed_prompt(req.geometry_prompt) if picture is None else t2g.embed_picture(picture)
     t = tick("embed", t)
-    z = np.asarray(t2g.mapping(psi[None])[0], np.float64)
+    code = t2g.mapping.text_code(psi, prior) if picture is None else t2g.mapping.image_code(psi, prior)
+    z = np.asarray(code.z, np.float64)
     t = tick("map", t)
     decoded = t2g.decode(z, req.resolution)
     t = tick("decode", t)
@@ -458,7 +462,9 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = tick("simplify", t)
     origin = {"kind": "generate", "title": req.title, "prompt": req.prompt, "geometry_prompt": req.geometry_prompt,
               "sketch": req.sketch, "backend": models.backend, "models": models.identities(),
-              "models_load_s": round(load_s, 4)}
+              "models_load_s": round(load_s, 4), "prior": code.record(t2g.mapping.bank) if t2g.mapping.bank
+              is not None else {"mode": "none", "garments": []}, "warnings": prompt_warnings(req.geometry_prompt)
+              if picture is None else []}
     res = build_result(geometry, decoded, z, psi, req.texture_prompt, models.generator, origin, seed=req.seed,
                        resolution=req.resolution, texture_resolution=req.texture_resolution, simplify=simp,
                        simplify_faces=simplify_faces, timings=timings, picture=picture)
@@ -495,8 +501,9 @@ def build_result(geometry, decoded, z, psi, texture_prompt: str, generator, orig
         "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
         "timings": timings, "models_load_s": origin["models_load_s"],
     }
-    if "studio" in origin:
-        report["studio"] = origin["studio"]
+    for key in ("studio", "prior", "warnings"):
+        if key in origin:
+            report[key] = origin[key]
     return Result(tex.mesh, tex.texture, z, report, psi=None if psi is None else np.asarray(psi, np.float64),
                   geometry=geometry, decoded=decoded, picture=picture)
 

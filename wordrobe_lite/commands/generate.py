@@ -22,6 +22,7 @@ from .. import generation as G
 from ..fileio import json_bytes, png_bytes
 from ..sim import metrics as drape_metrics
 from ..sim.drape import DrapeConfig, DrapeError, import_newton
+from ..text.prior import PRIOR_MODES
 from .drape import drape_and_write
 
 EMBEDDERS = ("minilm-lit", "clip")
@@ -65,6 +66,10 @@ def add_parser(subparsers) -> None:
                    help="then drape the garment on the body proxy with the cloth simulator (the optional [sim] "
                         "extra; minutes on a CPU, the first run compiles for about 2 min): DIR/drape/ gets "
                         "draped.obj, draped.glb, preview.png and report.json (see `wordrobe drape`)")
+    g.add_argument("--prior", default=None, choices=PRIOR_MODES,
+                   help="how the prompt becomes a code: retrieval (over the training garments' captions; the "
+                        "shipped mapping's default), nearest (MLP_map, then the nearest training codes) or none "
+                        "(the paper's MLP_map alone)")
     g.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
     g.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -107,8 +112,11 @@ def run(args: argparse.Namespace) -> int:
     load_s = time.perf_counter() - t
     res = G.generate(args.prompt, seed=args.seed, resolution=args.resolution, backend=args.backend,
                      geometry_prompt=args.geometry_prompt, texture_prompt=args.texture_prompt, sketch=args.sketch,
-                     models=models, progress=not args.quiet, texture_resolution=args.texture_resolution)
+                     models=models, progress=not args.quiet, texture_resolution=args.texture_resolution,
+                     prior=args.prior)
     res.report["models_load_s"] = round(load_s, 4)
+    for w in res.report.get("warnings", []):
+        print(f"warning: {w}")
     res.write(out, overwrite=args.overwrite)
     m, t = res.report["mesh"], res.report["timings"]
     print(f"wrote {out}/: garment.obj/.mtl + texture.png, garment.glb, preview.png, latent.npz, report.json "
@@ -142,6 +150,7 @@ def _run_batch(args) -> int:
         for p, name in tqdm(list(zip(prompts, names)), desc="garments", unit="garment", disable=args.quiet):
             try:
                 res = G.generate(p, seed=args.seed, resolution=args.resolution, backend=args.backend,
+                                 prior=args.prior,
                                  geometry_prompt=args.geometry_prompt, texture_prompt=args.texture_prompt,
                                  sketch=args.sketch, models=models,
                                  texture_resolution=args.texture_resolution)

@@ -15,13 +15,15 @@ import torch
 
 from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, POSE_MODES, MappingConfig
 from ..garments.io import prepare_mesh
+from ..garments.lexicon import prompt_warnings
 from ..latent.fit import FIT_STEPS, fit_code
 from ..text.edit import check_settings, edit_latent, garment_embedding
 from ..prompts import check_prompt
 from ..text.garment import Text2Garment, check_out, read_latent, shaded_view, write_outputs
 from ..text.embedders.images import load_image
-from ..text.map_train import read_checkpoint, train_from_models
-from ..text.mapping import export_asset
+from ..text.map_train import open_models, pairs_for_mapping, read_checkpoint, train_from_models
+from ..text.mapping import export_asset, load_mapping
+from ..text.prior import Bank
 from .train import train_subparsers
 
 EMBEDDERS = ("minilm-lit", "clip")
@@ -186,7 +188,10 @@ def _train_mapping(args) -> int:
           f"held-out MSE {r['mse_image']:.4f} on renders, {r['mse_text']:.4f} on captions, "
           f"{r['mse_const']:.4f} for the mean latent; {path}")
     if args.export:
-        print(f"wrote {export_asset(path, args.export)}")
+        # the retrieval prior's bank: the training garments of the same (cached) pairs
+        space, emb = open_models(args.latent, args.embedder, args.embedder_weights)
+        pairs = pairs_for_mapping(load_mapping(path), emb, space, args.pairs)
+        print(f"wrote {export_asset(path, args.export, bank=Bank.from_pairs(pairs))}")
     return 0
 
 
@@ -203,14 +208,20 @@ def _generate(args, kind: str) -> int:
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     if kind == "text":
         psi = t2g.embed_prompt(prompt)
-        z = t2g.mapping(psi[None])[0]
-        record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution))
+        code = t2g.mapping.text_code(psi)
+        z = code.z
+        for w in prompt_warnings(prompt):
+            print(f"warning: {w}")
+        record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution),
+                            prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)
         title = prompt
     else:
         psi = t2g.embed_picture(picture)
-        z = t2g.mapping(psi[None])[0]
+        code = t2g.mapping.image_code(psi)
+        z = code.z
         record = t2g.record(z, kind="image2garment", image=str(Path(args.image).resolve()),
-                            resolution=int(args.resolution))
+                            resolution=int(args.resolution),
+                            prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)
         title = Path(args.image).name
     mesh = t2g.decode(z, args.resolution)
     out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite,

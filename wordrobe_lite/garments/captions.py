@@ -4,38 +4,28 @@ Each parameter is turned into words with thresholds on its value (hem height -> 
 "maxi", ease -> "fitted" / "loose", sleeve length -> "short-sleeved" / "three-quarter sleeves", flare ->
 "straight" / "A-line" / "flared", panel and pleat counts, neckline shape and depth, hood, waistband, rise,
 folds).  Several templates combine them in different orders and levels of detail, e.g. "a knee-length
-flared skirt with eight panels" or "short sleeveless dress, loose fit".  Captions never mention colour or
+flared skirt with eight panels" or "short sleeveless dress, loose fit".
+
+The nouns, and the everyday modifiers of one template ("a baggy cropped pair of joggers"), come from the
+*training* words of the garment lexicon (`wordrobe_lite.garments.lexicon`) that fit the garment: a pair of
+trousers with its hem above the knee may be called "shorts" or "cargo shorts", a sleeveless dress a "sundress"
+only if that word is not held out.  Held-out words never appear in a caption.  Captions never mention colour or
 material: the latent space only knows shape, texture comes later from the texture prompt.  They are
 deterministic per (category, seed).
 """
 from __future__ import annotations
 
+from . import lexicon
 from .frame import frame
 from .params import FEATURES, param_space, rng_for
 
+#: Bumped whenever the captions change, so caches keyed on it (the mapping's render pairs) are rebuilt.
+CAPTIONS_VERSION = 3
+
 NUMBERS = {2: "two", 4: "four", 6: "six", 8: "eight", 10: "ten", 16: "sixteen", 24: "twenty-four"}
 
-NOUNS = {
-    "tee": ["t-shirt", "tee", "top"],
-    "tee_sleeveless": ["sleeveless top", "tank top", "sleeveless tee"],
-    "tee_hood": ["hooded t-shirt", "hooded top", "hoodie"],
-    "jacket": ["jacket", "open jacket", "coat"],
-    "jacket_sleeveless": ["sleeveless jacket", "vest", "gilet"],
-    "jacket_hood": ["hooded jacket", "hooded coat", "parka"],
-    "jacket_hood_sleeveless": ["sleeveless hooded jacket", "hooded vest", "hooded gilet"],
-    "dress": ["dress", "sleeved dress", "frock"],
-    "dress_sleeveless": ["sleeveless dress", "dress", "shift dress"],
-    "wb_dress_sleeveless": ["sleeveless dress", "belted sleeveless dress", "dress"],
-    "skirt_2_panels": ["skirt", "two-panel skirt", "panelled skirt"],
-    "skirt_4_panels": ["skirt", "four-panel skirt", "panelled skirt"],
-    "skirt_8_panels": ["skirt", "eight-panel skirt", "gored skirt"],
-    "skirt_waistband": ["skirt", "waistband skirt", "banded skirt"],
-    "pants_straight_sides": ["pants", "trousers", "straight-leg pants"],
-    "wb_pants_straight": ["pants", "trousers", "straight pants"],
-    "jumpsuit": ["jumpsuit", "one-piece jumpsuit", "overall"],
-    "jumpsuit_sleeveless": ["sleeveless jumpsuit", "jumpsuit", "sleeveless overall"],
-    "wb_jumpsuit_sleeveless": ["sleeveless jumpsuit", "belted sleeveless jumpsuit", "jumpsuit"],
-}
+#: The base nouns of each category (`lexicon.BASE_NOUNS`): the first noun of every caption, and the fall-backs.
+NOUNS = lexicon.BASE_NOUNS
 
 
 def _t(category: str, name: str, value: float) -> float:
@@ -49,38 +39,25 @@ def _fit(t: float) -> str:
 
 
 def _skirt_length(hem: float) -> str:
+    """The length word of a skirt's or dress's hem, inside its lexicon class (`lexicon.skirt_hem`)."""
     fr = frame()
-    if hem > fr.knee_y + 0.13:
-        return "mini"
-    if hem > fr.knee_y + 0.04:
-        return "short"
-    if hem > fr.knee_y - 0.07:
-        return "knee-length"
-    if hem > 0.5 * (fr.knee_y + fr.ankle_y) - 0.03:
-        return "midi"
-    if hem > fr.ankle_y + 0.12:
-        return "maxi"
-    return "ankle-length"
+    return {"mini": "mini" if hem > fr.knee_y + 0.15 else "short", "knee": "knee-length", "midi": "midi",
+            "floor": "maxi" if hem > fr.ankle_y + 0.12 else "ankle-length"}[lexicon.skirt_hem(hem)]
 
 
 def _pants_length(hem: float) -> str:
+    """The length word of the legs' hems, inside their lexicon class (`lexicon.leg_hem`)."""
     fr = frame()
-    if hem < fr.ankle_y + 0.06:
-        return "full-length"
-    if hem < fr.ankle_y + 0.17:
-        return "cropped"
-    if hem < fr.knee_y - 0.07:
-        return "capri"
-    if hem < fr.knee_y + 0.05:
-        return "knee-length"
-    return "short"
+    return {"short": "short", "knee": "knee-length", "cropped": "cropped" if hem < fr.ankle_y + 0.17 else "capri",
+            "full": "full-length"}[lexicon.leg_hem(hem)]
 
 
 def _top_length(category: str, hem: float) -> str:
-    t = _t(category, "hem_y", hem)
+    """The length word of a top's hem, inside its lexicon class (`lexicon.top_hem`)."""
+    cls = lexicon.top_hem(hem)
     if FEATURES[category].front_open:
-        return ["long", "thigh-length", "hip-length"][min(int(t * 3), 2)]
-    return ["longline", "hip-length", "waist-length", "cropped"][min(int(t * 4), 3)]
+        return {"cropped": "waist-length", "hip": "hip-length", "long": "long"}[cls]
+    return {"cropped": "cropped", "hip": "hip-length", "long": "longline"}[cls]
 
 
 def _sleeve(frac: float) -> tuple[str, str]:
@@ -175,14 +152,16 @@ def _join(items: list[str]) -> str:
     return ", ".join(items[:-1]) + " and " + items[-1]
 
 
-PLURALS = ("pants", "trousers")
+PLURALS = lexicon.plural_nouns()
 
 
 def _article(phrase: str) -> str:
-    """'a'/'an' + phrase, or a pair of ... for plural garments (pants)."""
-    if phrase.split(" ")[-1] in PLURALS or " with" in phrase and phrase.split(" with")[0].split(" ")[-1] in PLURALS:
+    """'a'/'an' + phrase, or a pair of ... for plural garments (pants, jeans, dungarees)."""
+    head = phrase.split(" with")[0]
+    if any(head == p or head.endswith(" " + p) for p in PLURALS):
         return "a pair of " + phrase
-    return ("an " if phrase[:1] in "aeiou" else "a ") + phrase
+    vowel = phrase[:1] in "aeiou" and not phrase.startswith(("one", "uni", "eu"))
+    return ("an " if vowel else "a ") + phrase
 
 
 def _stem(word: str) -> str:
@@ -208,14 +187,15 @@ def captions(category: str, P: dict, seed: int, n: int = 5) -> list[str]:
     """``n`` (>= 3) distinct geometry-only captions for a garment of ``category`` with parameters ``P``."""
     d = describe(category, P)
     rng = rng_for(category, seed, stream=2)
-    nouns = NOUNS[category]
+    nouns = _nouns(category, P, rng)
     length, fit, adj, withs = d["length"], d["fit"], d["adj"], d["with"]
     fit_words = {"tight": "tight fit", "fitted": "fitted", "regular-fit": "regular fit", "loose": "loose fit",
                  "oversized": "oversized fit"}
     out: list[str] = []
 
     def add(text: str):
-        if text and text not in out:
+        # a caption that happens to spell a held-out word ("a midi skirt") is left out
+        if text and text not in out and not lexicon.leaks(text):
             out.append(text)
 
     order = [withs[i] for i in rng.permutation(len(withs))] if withs else []
@@ -226,12 +206,33 @@ def captions(category: str, P: dict, seed: int, n: int = 5) -> list[str]:
                  tail=fit_words[fit] if fit else None))
     # 3. feature focused, shuffled, length at the end
     add(_compose(nouns[2], [], order[:2], tail=length))
-    # 4. adjectives only
-    add(_compose(nouns[0], [fit, *adj], [], article=False))
+    # 4. everyday words of the lexicon: up to three modifiers, one per attribute, and an everyday noun
+    add(_compose(nouns[1], _everyday_modifiers(category, P, rng), []))
     # 5. everything, another order and noun
     add(_compose(nouns[1], [fit, length], order[::-1]))
     k = 0
-    while len(out) < max(3, n) and k < 6:      # fall-backs guaranteeing enough distinct captions
+    while len(out) < max(3, n) and k < 12:      # fall-backs guaranteeing enough distinct captions
         add(_compose(nouns[k % 3], [length, fit][: 1 + k // 3], order[k % 2:], article=k % 2 == 0))
         k += 1
     return out[:max(3, n)]
+
+
+def _nouns(category: str, P: dict, rng) -> list[str]:
+    """Three nouns: the category's base noun, then two drawn from the training nouns of the lexicon that fit the
+    garment (the base nouns where fewer fit)."""
+    base = NOUNS[category]
+    pool = [w.text for w in lexicon.describing(category, P, "noun") if w.text != base[0]]
+    picks = [pool[i] for i in rng.permutation(len(pool))[:2]] if pool else []
+    return [base[0], *picks, *base[1:]][:3] if len(picks) < 2 else [base[0], *picks]
+
+
+def _everyday_modifiers(category: str, P: dict, rng) -> list[str]:
+    """Up to three training modifiers of the lexicon that fit the garment, one per attribute, in random order
+    (single words only: phrases such as "with a hood" are left to the other templates)."""
+    by_attr: dict = {}
+    for w in lexicon.describing(category, P, "modifier"):
+        if " " not in w.text:
+            by_attr.setdefault(next(iter(w.needs)), []).append(w.text)
+    keys = sorted(by_attr)
+    chosen = [keys[i] for i in rng.permutation(len(keys))[:3]]
+    return [by_attr[k][int(rng.integers(len(by_attr[k])))] for k in chosen]

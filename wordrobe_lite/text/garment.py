@@ -92,12 +92,14 @@ class Text2Garment:
         return np.asarray(self.embedder.embed_image([image]), np.float64)[0]
 
     def latent_from_text(self, prompt: str) -> np.ndarray:
-        """The latent (L,) of a prompt: its text embedding through ``MLP_map``."""
-        return self.mapping(self.embed_prompt(prompt)[None])[0]
+        """The latent (L,) of a prompt: its text embedding through ``MLP_map`` and the mapping's prior
+        (`wordrobe_lite.text.prior`; the shipped mapping retrieves training garments by their captions)."""
+        return self.mapping.text_code(self.embed_prompt(prompt)).z
 
     def latent_from_image(self, image) -> np.ndarray:
-        """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``."""
-        return self.mapping(self.embed_picture(image)[None])[0]
+        """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``, moved
+        onto the nearest training codes when the mapping has a prior."""
+        return self.mapping.image_code(self.embed_picture(image)).z
 
     def decode(self, z, resolution: int = 128):
         """The open mesh (canonical metres) of latent ``z``; ValueError when the surface comes back empty."""

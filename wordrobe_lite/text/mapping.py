@@ -6,7 +6,9 @@ A model file (``torch.load(weights_only=True)``; the shipped ``wordrobe_lite/ass
 `DEFAULT_ASSET`, written by `export_asset` from a run of ``wordrobe train mapping`` by
 ``bash experiments/train_mapping.sh``) holds ``format`` `ASSET_FORMAT`, ``version`` `ASSET_VERSION`, ``config``
 (`MappingConfig.to_dict`), ``seed``, ``model`` (state dict, fp16 by default), ``embedder`` and ``latent``
-(identities), ``in_dim``, ``latent_dim`` and ``info`` (steps, MSE on held-out garments, data).
+(identities), ``in_dim``, ``latent_dim`` and ``info`` (steps, MSE on held-out garments, data), and, since the
+retrieval prior (`wordrobe_lite.text.prior`), ``bank`` (the training garments' latents and caption embeddings) and
+``prior`` (`PriorConfig`).  A file without a bank maps as the paper does (mode "none").
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from .embedders.base import check_identity
 from .embedders.onnx_export import export_onnx
 from .map_net import SHIP_COMMAND, build_network, check_latent
 from .map_train import CKPT_FORMAT, CKPT_VERSION, COMMAND, read_checkpoint
+from .prior import Bank, PriorConfig, Retrieval, nearest, retrieve
 
 ASSET_FORMAT = "wordrobe_lite.mapping_asset"
 ASSET_VERSION = 1
@@ -33,16 +36,23 @@ DEFAULT_ASSET = ASSETS / "mapping_default.pt"
 class Mapping:
     """A trained mapping: ``net`` (`MLPMap`, eval mode), ``config``, ``embedder`` and ``latent`` identities.
 
-    ``mapping(psi)`` maps (N, D) embeddings (a tensor or array) to (N, L) latents as a float64 numpy array.
+    ``mapping(psi)`` maps (N, D) embeddings (a tensor or array) to (N, L) latents as a float64 numpy array: the
+    paper's MLP_map.  `text_code` and `image_code` apply the prior (``bank``, ``prior``) on top.
     """
 
     def __init__(self, net, config: MappingConfig, embedder: dict, latent: dict, seed: int = 0,
-                 info: dict | None = None, source: str = ""):
+                 info: dict | None = None, source: str = "", bank: Bank | None = None,
+                 prior: PriorConfig | None = None):
         self.net = net.eval()
         for p in self.net.parameters():
             p.requires_grad_(False)
         self.config, self.embedder, self.latent = config, dict(embedder), dict(latent)
         self.seed, self.info, self.source = int(seed), dict(info or {}), str(source)
+        self.bank = bank
+        self.prior = prior or PriorConfig(mode="retrieval" if bank is not None else "none")
+        if self.prior.mode != "none" and bank is None:
+            raise ValueError(f"the prior mode {self.prior.mode!r} needs a bank of training garments; this mapping "
+                             f"has none (re-export it with `{SHIP_COMMAND}`) or use mode 'none'")
 
     def __call__(self, psi):
         x = torch.as_tensor(np.asarray(psi, dtype=np.float32) if not torch.is_tensor(psi) else psi).float()
@@ -53,6 +63,35 @@ class Mapping:
         with torch.no_grad():
             z = self.net(x).double().numpy()
         return z[0] if single else z
+
+    def _mode(self, mode: str | None) -> PriorConfig:
+        if mode is None:
+            return self.prior
+        cfg = PriorConfig(mode, self.prior.k, self.prior.temperature)
+        if cfg.mode != "none" and self.bank is None:
+            raise ValueError(f"the prior {cfg.mode!r} needs a bank of training garments, and {self.name} has none; "
+                             f"re-export it with `{SHIP_COMMAND}` or use --prior none")
+        return cfg
+
+    def text_code(self, psi, mode: str | None = None) -> Retrieval:
+        """The code of a prompt's text embedding ``psi`` (D,) under the prior (`wordrobe_lite.text.prior`;
+        ``mode`` overrides the mapping's own: "retrieval", "nearest" or "none", the paper's MLP_map alone)."""
+        cfg = self._mode(mode)
+        z = self(psi)
+        if cfg.mode == "retrieval":
+            return retrieve(self.bank, psi, cfg)
+        if cfg.mode == "nearest":
+            return nearest(self.bank, z, cfg)
+        return Retrieval(np.asarray(z, np.float64), np.zeros(0, np.int64), np.zeros(0), "none")
+
+    def image_code(self, psi, mode: str | None = None) -> Retrieval:
+        """The code of a picture's image embedding: MLP_map, moved onto the nearest training codes when the mapping
+        has a prior (a picture has no words to retrieve captions by; "retrieval" means "nearest" here)."""
+        cfg = self._mode(mode)
+        z = self(psi)
+        if cfg.mode == "none":
+            return Retrieval(np.asarray(z, np.float64), np.zeros(0, np.int64), np.zeros(0), "none")
+        return nearest(self.bank, z, cfg)
 
     @property
     def name(self) -> str:
@@ -73,7 +112,8 @@ class Mapping:
     def identity(self) -> dict:
         """What a garment made with this mapping records: source, supervision, loss, seed and both identities."""
         return {"source": self.source, "supervision": self.config.supervision, "loss": self.config.loss,
-                "seed": self.seed, "embedder": dict(self.embedder), "latent": dict(self.latent)}
+                "seed": self.seed, "embedder": dict(self.embedder), "latent": dict(self.latent),
+                "prior": self.prior.to_dict(), "bank_garments": 0 if self.bank is None else len(self.bank)}
 
     def __repr__(self) -> str:
         return (f"Mapping({self.source!r}, {self.config.supervision}/{self.config.loss}, embedder "
@@ -107,14 +147,18 @@ def load_mapping(path=None, embedder=None, space=None) -> Mapping:
     config = MappingConfig.from_dict(state["config"])
     net = build_network(config, int(state["in_dim"]), int(state["latent_dim"]))
     net.load_state_dict(state["model"])
+    bank = Bank.from_state(state["bank"]) if state.get("bank") else None
+    prior = PriorConfig.from_dict(state["prior"]) if state.get("prior") else None
     m = Mapping(net, config, state["embedder"], state["latent"], int(state.get("seed", 0)), state.get("info"),
-                "pretrained" if Path(state["source"]) == DEFAULT_ASSET else state["source"])
+                "pretrained" if Path(state["source"]) == DEFAULT_ASSET else state["source"], bank, prior)
     return m.check(embedder, space)
 
 
-def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None) -> Path:
+def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | None = None, bank: Bank | None = None,
+                 prior: PriorConfig | None = None) -> Path:
     """Write a finished training run as a small model file (fp16 weights by default, the standardisation buffers
-    ``latent_*`` in float32), atomically."""
+    ``latent_*`` in float32), atomically; with ``bank``, the retrieval prior's training garments and ``prior``
+    (default `PriorConfig()`) go in too."""
     runs.check_dtype(dtype)
     ckpt = read_checkpoint(run)
     if int(ckpt["step"]) < int(MappingConfig.from_dict(ckpt["config"]).steps) or ckpt.get("result") is None:
@@ -125,7 +169,8 @@ def export_asset(run, out=DEFAULT_ASSET, dtype: str = "float16", info: dict | No
         "embedder": ckpt["embedder"], "latent": ckpt["latent"], "in_dim": int(ckpt["in_dim"]),
         "latent_dim": int(ckpt["latent_dim"]),
         "info": {"steps": int(ckpt["step"]), "train_s": round(float(ckpt.get("train_s", 0.0)), 1),
-                 "result": ckpt["result"], "pairs": ckpt.get("pairs", {}), **dict(info or {})}})
+                 "result": ckpt["result"], "pairs": ckpt.get("pairs", {}), **dict(info or {})},
+        **({"bank": bank.state(), "prior": (prior or PriorConfig()).to_dict()} if bank is not None else {})})
 
 
 def export_mapping_onnx(mapping: Mapping, path) -> Path:

@@ -56,6 +56,7 @@ from .. import fileio
 from ..config import MappingConfig
 from ..data.dataset import derive_seed, garment_seed, open_dataset
 from ..garments import CATEGORIES, build_garment
+from ..garments.captions import CAPTIONS_VERSION
 from ..garments.params import check_category
 from ..geometry.mesh import sample_surface, to_network_mesh
 from ..paths import cache_dir
@@ -180,7 +181,7 @@ def dataset_garments(data_dir, config: MappingConfig, seed: int) -> dict[str, li
 def render_settings(config: MappingConfig, seed: int, data_dir=None) -> dict:
     """What the renders depend on (stored in ``pairs.json``)."""
     d = config.to_dict()
-    settings = {"seed": int(seed), **{k: d[k] for k in RENDER_FIELDS}}
+    settings = {"seed": int(seed), **{k: d[k] for k in RENDER_FIELDS}, "captions": CAPTIONS_VERSION}
     if data_dir is None:
         settings["source"] = "procedural"
     else:

@@ -1,0 +1,165 @@
+"""A retrieval prior over the training garments: words -> the latents of garments whose captions say them (notebook 03).
+
+**Why.**  ``MLP_map`` is trained with an L1 (or L2) loss, so for a prompt that fits many garments it predicts the
+*mean* of their codes.  A mean of trouser and skirt codes is no garment: it decodes with a membrane between the
+legs.  Measured on the shipped models (``experiments/text2garment_eval.py``, results/text2garment.md), the mapped
+code of a prompt lies farther from every training code than the training codes lie from each other, and decoding
+the nearest training code instead parts the legs.  A prior keeps generated codes on the garment manifold.
+
+**The bank** (`Bank`): the mapping's training garments (`wordrobe_lite.text.pairs`: all 19 categories), each with
+its latent φ (the encoder's mean code), its captions' text embeddings (unit vectors of the embedder the mapping
+was trained with), its category and its design parameters.  It is stored in the mapping's model file.
+
+**Modes** (`PriorConfig.mode`):
+
+* ``"none"``: the paper: ``z = MLP_map(ψ)``;
+* ``"nearest"``: ``MLP_map(ψ)`` replaced by the softmax-weighted mean of its ``k`` nearest bank codes *of the
+  nearest code's category* (a projection onto the manifold near the mapped code);
+* ``"retrieval"`` (the default for text): the prompt's text embedding is compared with every training caption
+  (cosine; a garment scores its best caption), and ``z`` is the softmax-weighted (``temperature``) mean of the
+  codes of the ``k`` best garments of the best garment's category.  Text is compared with text, in the locked
+  text tower's own space, so words no caption used still land near the captions that mean the same
+  (held-out words, `wordrobe_lite.garments.lexicon`).  A picture has no words: it uses ``"nearest"``.
+
+`Retrieval` records which training garments a code came from (garment.json's ``prior``).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+PRIOR_MODES = ("none", "nearest", "retrieval")
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    """How a prompt or picture becomes a code (module docstring)."""
+
+    mode: str = "retrieval"
+    k: int = 8
+    temperature: float = 0.02
+
+    def __post_init__(self):
+        if self.mode not in PRIOR_MODES:
+            raise ValueError(f"unknown prior mode {self.mode!r}; choose one of {', '.join(PRIOR_MODES)}")
+        if int(self.k) < 1:
+            raise ValueError(f"the prior's k must be at least 1, got {self.k}")
+        if not float(self.temperature) > 0:
+            raise ValueError(f"the prior's temperature must be positive, got {self.temperature}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> PriorConfig:
+        return cls(**{k: v for k, v in (d or {}).items() if k in cls.__dataclass_fields__})
+
+
+@dataclass
+class Bank:
+    """The training garments a prior may land on: ``phi`` (G, L), ``text`` (G, C, D) unit caption embeddings,
+    ``category`` (G,) index into ``categories``, ``ids`` (G,), ``params`` (G,) dicts."""
+
+    phi: np.ndarray
+    text: np.ndarray
+    category: np.ndarray
+    categories: list
+    ids: np.ndarray
+    params: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.phi = np.asarray(self.phi, np.float32)
+        t = np.asarray(self.text, np.float32)
+        t = t[:, None] if t.ndim == 2 else t
+        self.text = t / np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
+        self.category = np.asarray(self.category, np.int64)
+        self.ids = np.asarray(self.ids, dtype=str)
+        if not (len(self.phi) == len(self.text) == len(self.category) == len(self.ids)) or len(self.phi) == 0:
+            raise ValueError("a prior bank needs one latent, caption embeddings, category and id per garment")
+
+    def __len__(self) -> int:
+        return int(len(self.phi))
+
+    @classmethod
+    def from_pairs(cls, pairs) -> Bank:
+        """The training garments of `wordrobe_lite.text.pairs.Pairs` (held-out garments left out)."""
+        tr = pairs.train()
+        return cls(tr.phi, tr.text, tr.category, list(pairs.categories), tr.ids, list(tr.params))
+
+    def state(self) -> dict:
+        """Plain tensors and lists for a model file (caption embeddings in fp16)."""
+        return {"phi": torch.from_numpy(self.phi.copy()), "text": torch.from_numpy(self.text.astype(np.float16)),
+                "category": torch.from_numpy(self.category.copy()), "categories": list(self.categories),
+                "ids": [str(i) for i in self.ids], "params": [json.dumps(p, sort_keys=True) for p in self.params]}
+
+    @classmethod
+    def from_state(cls, s: dict) -> Bank:
+        return cls(s["phi"].float().numpy(), s["text"].float().numpy(), s["category"].numpy(), list(s["categories"]),
+                   np.asarray(s["ids"], dtype=str), [json.loads(p) for p in s.get("params", [])])
+
+    def category_of(self, i: int) -> str:
+        return str(self.categories[int(self.category[int(i)])])
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """A code from the prior: ``z`` (L,), the bank ``indices`` it mixes with their ``weights``, and the ``mode``."""
+
+    z: np.ndarray
+    indices: np.ndarray
+    weights: np.ndarray
+    mode: str
+
+    def record(self, bank: Bank) -> dict:
+        """JSON-ready: mode, and the training garments (id, category, weight) the code came from."""
+        return {"mode": self.mode, "garments": [
+            {"id": str(bank.ids[i]), "category": bank.category_of(i), "weight": round(float(w), 4)}
+            for i, w in zip(self.indices, self.weights)]}
+
+
+def _mix(bank: Bank, scores: np.ndarray, k: int, temperature: float, mode: str) -> Retrieval:
+    """Softmax-weighted mean of the ``k`` best-scoring garments of the best garment's category."""
+    best = int(np.argmax(scores))
+    same = np.nonzero(bank.category == bank.category[best])[0]
+    top = same[np.argsort(-scores[same], kind="stable")[: int(k)]]
+    w = np.exp((scores[top] - scores[top].max()) / float(temperature))
+    w = w / w.sum()
+    z = (w[:, None] * bank.phi[top].astype(np.float64)).sum(0)
+    return Retrieval(z, top, w, mode)
+
+
+def caption_scores(bank: Bank, psi) -> np.ndarray:
+    """(G,) cosine similarity of the text embedding ``psi`` to each garment's best caption."""
+    v = np.asarray(psi, np.float32).reshape(-1)
+    v = v / max(float(np.linalg.norm(v)), 1e-12)
+    return (bank.text @ v).max(axis=1).astype(np.float64)
+
+
+def retrieve(bank: Bank, psi, config: PriorConfig = PriorConfig()) -> Retrieval:
+    """The ``"retrieval"`` code of a prompt's text embedding ``psi`` (module docstring)."""
+    return _mix(bank, caption_scores(bank, psi), config.k, config.temperature, "retrieval")
+
+
+def nearest(bank: Bank, z, config: PriorConfig = PriorConfig()) -> Retrieval:
+    """The ``"nearest"`` code: a mapped code ``z`` (L,) replaced by the mean of its nearest bank codes (weights by
+    squared distance over the bank's mean squared spread, at ``temperature``)."""
+    z = np.asarray(z, np.float64).reshape(-1)
+    d2 = ((bank.phi.astype(np.float64) - z) ** 2).sum(1)
+    spread = float(((bank.phi - bank.phi.mean(0)) ** 2).sum(1).mean())
+    return _mix(bank, -d2 / max(spread, 1e-12), config.k, config.temperature, "nearest")
+
+
+def manifold_distance(bank: Bank, z) -> dict:
+    """How far ``z`` lies from the training codes: its distance to the nearest one, and that distance over the
+    median nearest-neighbour distance among the training codes themselves (1 = as close as garments are to each
+    other)."""
+    phi = bank.phi.astype(np.float64)
+    d = np.sqrt(((phi - np.asarray(z, np.float64).reshape(-1)) ** 2).sum(1))
+    sq = (phi ** 2).sum(1)
+    dd = np.sqrt(np.maximum(sq[:, None] + sq[None] - 2 * phi @ phi.T, 0.0))
+    np.fill_diagonal(dd, np.inf)
+    typical = float(np.median(dd.min(1)))
+    return {"nearest": float(d.min()), "ratio": float(d.min() / max(typical, 1e-12)), "nearest_id": str(bank.ids[int(d.argmin())])}
