@@ -9,9 +9,21 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import compose, data, drape, embedder, evaluate, generate, latent, mapping, texture, train
+from .commands import (
+    compose,
+    data,
+    directions,
+    drape,
+    embedder,
+    evaluate,
+    generate,
+    latent,
+    mapping,
+    texture,
+    train,
+)
 
-GROUPS = (data, train, evaluate, latent, texture, embedder, mapping, compose, generate, drape)
+GROUPS = (data, train, evaluate, latent, texture, embedder, mapping, directions, compose, generate, drape)
 
 
 def build_parser() -> argparse.ArgumentParser:
