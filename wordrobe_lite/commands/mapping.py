@@ -11,17 +11,34 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from ..config import FRAME_PRESETS, MAPPING_LOSSES, MAPPING_SUPERVISIONS, POSE_MODES, MappingConfig
+from .. import __version__
+from ..config import (
+    FRAME_PRESETS,
+    MAPPING_LOSSES,
+    MAPPING_SUPERVISIONS,
+    POSE_MODES,
+    MappingConfig,
+)
 from ..garments.io import prepare_mesh
+from ..latent.directions import parse_edit, phrase_list
 from ..latent.fit import FIT_STEPS, fit_code
-from ..text.edit import check_settings, edit_latent, garment_embedding
 from ..prompts import check_prompt
-from ..text.garment import Text2Garment, check_out, read_latent, shaded_view, write_outputs
+from ..text.edit import check_settings, edit_latent, garment_embedding
 from ..text.embedders.images import load_image
+from ..text.garment import (
+    Text2Garment,
+    check_out,
+    read_latent,
+    shaded_view,
+    write_outputs,
+)
+from ..text.map_net import latent_identity
 from ..text.map_train import read_checkpoint, train_from_models
 from ..text.mapping import export_asset
+from .directions import open_directions, open_space
 from .train import train_subparsers
 
 EMBEDDERS = ("minilm-lit", "clip")
@@ -100,18 +117,31 @@ def add_parser(subparsers) -> None:
 
 
     e = subparsers.add_parser(
-        "edit", help="edit a garment with words (CLIP arithmetic + top-k latent dimensions, WordRobe §3.4)",
-        description="psi_edit = w psi + (1 - w) psi_feature; phi_mod = MLP_map(psi_edit); only the k latent dimensions "
-                    "where phi_mod differs most from the garment's latent change (by --amount of the difference). "
+        "edit", help="edit a garment with words (latent attribute directions, or CLIP arithmetic as in WordRobe §3.4)",
+        description="Two methods. directions (default when the phrase is one of the eight direction edits: longer, "
+                    "shorter, looser, tighter, add sleeves, remove the sleeves, add a hood, remove the hood, and "
+                    "their paraphrases such as 'make it longer', 'sleeveless', 'with a hood'): a step along a latent "
+                    "direction fitted on the generator's design parameters (wordrobe_lite.latent.directions; "
+                    "--amount scales the step; an edit that does not apply to the garment is refused). clip (any "
+                    "other feature prompt, or --method clip): psi_edit = w psi + (1 - w) psi_feature; phi_mod = "
+                    "MLP_map(psi_edit); only the k latent dimensions where phi_mod differs most from the garment's "
+                    "latent change (by --amount of the difference). "
                     "The garment is a latent.npz (or the folder) written by text2garment / image2garment / edit, or "
                     "a mesh (OBJ, PLY, GLB ...; encoded and fitted, --refine, and rendered for its embedding). Writes garment.obj, "
-                    "preview.png (before | after: front, side, back), garment.json and latent.npz into --out.")
+                    "preview.png (before | after: front, side, back), garment.json (with the method and the step) "
+                    "and latent.npz into --out.")
     e.add_argument("garment", help="latent.npz, an output folder of text2garment, or a garment mesh file")
-    e.add_argument("feature_prompt", metavar="FEATURE_PROMPT", help='what to change, e.g. "sleeveless" or "ankle-length"')
-    e.add_argument("--w", type=float, default=0.5, help="weight of the garment's own embedding in the mix (0..1)")
-    e.add_argument("--k", type=int, default=7, help="latent dimensions changed (1..latent size)")
-    e.add_argument("--amount", type=float, default=1.0, help="share of the way to the mapped target on those "
-                                                             "dimensions (-3..3)")
+    e.add_argument("feature_prompt", metavar="FEATURE_PROMPT",
+                   help='what to change, e.g. "longer", "add a hood", "sleeveless" or "ankle-length"')
+    e.add_argument("--method", choices=("auto", "directions", "clip"), default="auto",
+                   help="auto: directions when the phrase is a direction edit, clip otherwise")
+    e.add_argument("--directions", default=None, metavar="FILE.npz",
+                   help="directions file of `wordrobe train directions` (default: the shipped "
+                        "wordrobe_lite/assets/edit_directions.npz)")
+    e.add_argument("--w", type=float, default=0.5, help="clip: weight of the garment's own embedding in the mix (0..1)")
+    e.add_argument("--k", type=int, default=7, help="clip: latent dimensions changed (1..latent size)")
+    e.add_argument("--amount", type=float, default=1.0, help="directions: multiple of the edit's step; clip: share of "
+                                                             "the way to the mapped target on those dimensions (-3..3)")
     e.add_argument("--seed", type=int, default=0, help="seed of the point sets and renders of a mesh input")
     e.add_argument("--frame", choices=FRAME_PRESETS, default="auto", help="mesh input: source frame preset")
     e.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="mesh input: source units")
@@ -130,6 +160,11 @@ def _edit(args) -> int:
     check_out(args.out, args.overwrite)
     feature = check_prompt(args.feature_prompt)
     check_settings(args.w, args.k, args.amount, max(int(args.k), 1))      # the latent size is checked below
+    direction_edit = parse_edit(feature)
+    if args.method == "directions" and direction_edit is None:
+        raise ValueError(f"{feature!r} is not one of the direction edits; --method directions takes: "
+                         f"{phrase_list()}; other feature prompts need --method clip (or auto)")
+    use_directions = args.method == "directions" or (args.method == "auto" and direction_edit is not None)
     src = Path(args.garment)
     if not src.exists():
         raise FileNotFoundError(f"{src} does not exist; pass a latent.npz, an output folder of text2garment or a mesh")
@@ -141,6 +176,8 @@ def _edit(args) -> int:
         if args.refine < 0:
             raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     _threads(args.threads)
+    if use_directions:
+        return _edit_directions(args, feature, src, saved, mesh_in)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     L = int(t2g.space.config.latent_dim)
     check_settings(args.w, args.k, args.amount, L)
@@ -156,13 +193,42 @@ def _edit(args) -> int:
         base = mesh_in
     ed = edit_latent(t2g, z, psi, feature, w=args.w, k=args.k, amount=args.amount)
     mesh = t2g.decode(ed.z, args.resolution)
+    edit_record = {"method": "clip", **ed.record(), "step_norm": float(np.linalg.norm(ed.z - z))}
     record = t2g.record(ed.z, kind="edit", source=str(src.resolve()), source_latent=[float(x) for x in z],
-                        edit=ed.record(), resolution=int(args.resolution))
+                        edit=edit_record, resolution=int(args.resolution))
     out = write_outputs(args.out, mesh, record, f"{src.name} + {feature!r} (w {args.w}, k {args.k})",
                         picture=shaded_view(base, 0.0), overwrite=args.overwrite,
                         arrays={"latent": ed.z, "psi": ed.psi_edit})
     print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz; changed "
           f"latent dimensions {', '.join(str(int(d)) for d in ed.dims)}")
+    return 0
+
+
+def _edit_directions(args, feature: str, src: Path, saved, mesh_in) -> int:
+    """``wordrobe edit`` by a latent attribute direction (`wordrobe_lite.latent.directions`): only the latent model
+    and the directions are loaded (no mapping, no embedder)."""
+    space = open_space(args.latent)
+    dirs = open_directions(space, args.directions)
+    L = int(space.config.latent_dim)
+    if saved is not None:
+        z = read_latent(src, L)["latent"]
+        base = space.decode(z, resolution=int(args.resolution))
+    else:
+        z = fit_code(space, mesh_in, steps=args.refine, seed=args.seed, progress=True).code
+        base = mesh_in
+    ed = dirs.edit(z, feature, amount=args.amount)       # refuses an edit that does not apply, saying why
+    mesh = space.decode(ed.z, resolution=int(args.resolution))
+    if len(mesh.faces) == 0:
+        raise ValueError("the edited surface is empty (the UDF never gets close to 0): try a smaller --amount or "
+                         "another --resolution")
+    record = {"latent": [float(x) for x in ed.z], "latent_model": latent_identity(space),
+              "package_version": __version__, "kind": "edit", "source": str(src.resolve()),
+              "source_latent": [float(x) for x in z], "edit": ed.record(), "resolution": int(args.resolution)}
+    out = write_outputs(args.out, mesh, record, f"{src.name} + {ed.edit!r} (directions, amount {args.amount:g})",
+                        picture=shaded_view(base, 0.0), overwrite=args.overwrite, arrays={"latent": ed.z})
+    print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz; "
+          f"{ed.edit!r} read the garment as a {ed.category.replace('_', ' ')} and stepped {np.linalg.norm(ed.step):.2f} "
+          "in the latent space")
     return 0
 
 
