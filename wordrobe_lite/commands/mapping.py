@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .. import __version__
+from .. import __version__, fileio
 from ..config import (
     FRAME_PRESETS,
     MAPPING_LOSSES,
@@ -212,6 +212,12 @@ def _edit_directions(args, feature: str, src: Path, saved, mesh_in) -> int:
     L = int(space.config.latent_dim)
     if saved is not None:
         z = read_latent(src, L)["latent"]
+        meta = (src if src.is_dir() else src.parent) / "garment.json"
+        made = (fileio.read_json(meta).get("latent_model") or {}).get("digest") if meta.is_file() else None
+        if made is not None and made != latent_identity(space)["digest"]:
+            raise ValueError(f"{src} was made with the latent model {made}, the directions are for "
+                             f"{latent_identity(space)['digest']}: pass --latent with the garment's latent model "
+                             "(and --directions fitted on it), or --method clip")
         base = space.decode(z, resolution=int(args.resolution))
     else:
         z = fit_code(space, mesh_in, steps=args.refine, seed=args.seed, progress=True).code

@@ -406,9 +406,10 @@ class Directions:
         return out
 
     def _pair(self, info: dict, part: str, sign: float):
-        """The part pair (index) an add (+1) / remove (-1) edit of ``part`` uses for this garment, or None."""
-        if info[part] == (sign > 0):               # it has the part already / has none to remove
-            return None
+        """The part pair (index) an add (+1) / remove (-1) edit of ``part`` uses for this garment, or None when no
+        pair is of its kind.  Whether the garment has the part already is not asked: codes fitted to a mesh sit
+        between the bank's codes, where the neighbours' vote on a short sleeve is close (a tee fitted by
+        `wordrobe_lite.latent.fit` read 4 to 3 as sleeveless), so refusing on it would refuse real edits."""
         side = 0 if sign > 0 else 1                # the garment is the pair's "without" side when adding
         kind = FEATURES[info["category"]].kind     # sleeves go on dresses, not on skirts (the same group)
         cands = [j for j, p in enumerate(self.pairs) if p[2] == part and FEATURES[p[side]].kind == kind]
@@ -424,9 +425,9 @@ class Directions:
     def edit(self, z, edit_or_phrase: str, amount: float = 1.0) -> DirectionEdit:
         """The latent ``z`` (L,) edited by an edit name or phrase (`parse_edit`); ``amount`` scales the step.
 
-        Raises ValueError when the phrase is none of the eight edits, or the edit does not apply to this garment
-        (a hood on trousers, sleeves on a skirt, removing sleeves it does not have), naming what the garment reads
-        as and which edits apply.
+        Raises ValueError when the phrase is none of the eight edits, or the edit does not apply to this kind of
+        garment (a hood on trousers or a dress, sleeves on a skirt), naming what the garment reads as and which
+        edits apply.
         """
         phrase = str(edit_or_phrase)
         edit = parse_edit(phrase)
@@ -439,7 +440,7 @@ class Directions:
         z = self._check(z)
         info = self.describe(z)
         what, sign = EDITS[edit]
-        detail = {"neighbours": info["neighbours"]}
+        detail = {"neighbours": info["neighbours"], "reads_with_sleeves": info["sleeves"], "reads_with_hood": info["hood"]}
         if what in ("length", "ease"):
             name = GROUP_PARAMS[info["group"]][0 if what == "length" else 1]
             j = self.cont.index((info["group"], name))
