@@ -6,6 +6,8 @@
 # from the template prompt "a garment made of {MATERIAL}, with {COLOR} colors"; L1 loss, 2000 AdamW steps of 256.
 # Measured on a 2-core Xeon, one niced thread beside a training job: 14 min of rendering (first run only), under a
 # minute of embedding + encoding, about 25 s of training.
+# The exported file also holds the retrieval prior's bank (the training garments' latents and caption embeddings,
+# wordrobe_lite/text/prior.py) that `wordrobe generate` maps prompts through by default.
 # Run it again whenever the latent model (or the embedder) is replaced: a mapping trained against another latent
 # model refuses to load, and says to run this script.
 #
