@@ -7,8 +7,11 @@ prompt goes the product's way (text embedding -> code -> MeshUDF decoding at ``-
 
 * ``paper``: WordRobe's weakly supervised ``MLP_map`` alone (§3.2);
 * ``nearest``: the same code moved onto its nearest training codes (`wordrobe_lite.text.prior.nearest`);
-* ``retrieval``: the retrieval prior over the training captions (`wordrobe_lite.text.prior.retrieve`; the default
-  of ``wordrobe generate``).
+* ``captions``: the retrieval prior over the training captions alone (`wordrobe_lite.text.prior.retrieve` with
+  ``lexicon=False``): everything it knows was learned or is the locked text tower's, so on held-out words this row
+  is the measure of words never seen;
+* ``default``: the same with the lexicon's known words narrowing the garments first (what ``wordrobe generate``
+  does): the lexicon knows the held-out words as a dictionary does, though no training caption holds them.
 
 Each decoded mesh is read by shape (`wordrobe_lite.garments.measure`: kind, sleeves, hem, hood) and scored against
 what its words ask for; chance is a training garment drawn at random.  Also counted: pieces over 1 % of the area,
@@ -28,11 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = ("paper", "nearest", "retrieval")
+METHODS = ("paper", "nearest", "captions", "default")
 GALLERY_N = 8
 
 
-def code_for(method: str, t2g, bank, psi, prior_config):
+def code_for(method: str, t2g, bank, psi, prior_config, prompt: str):
+    from dataclasses import replace
+
     from wordrobe_lite.text import prior as P
 
     z_map = np.asarray(t2g.mapping(psi[None])[0], np.float64)
@@ -40,8 +45,10 @@ def code_for(method: str, t2g, bank, psi, prior_config):
         return z_map
     if method == "nearest":
         return P.nearest(bank, z_map, prior_config).z
-    if method == "retrieval":
-        return P.retrieve(bank, psi, prior_config).z
+    if method == "captions":
+        return P.retrieve(bank, psi, replace(prior_config, lexicon=False), prompt).z
+    if method == "default":
+        return P.retrieve(bank, psi, replace(prior_config, lexicon=True), prompt).z
     raise ValueError(f"unknown method {method!r}")
 
 
@@ -58,7 +65,7 @@ def evaluate(t2g, bank, prompts, methods, resolution: int, prior_config, progres
     psis = np.asarray(t2g.embedder.embed_text([p.text for p in prompts]), np.float64)
     for method in methods:
         for p, psi in tqdm(list(zip(prompts, psis)), desc=method, disable=not progress):
-            z = code_for(method, t2g, bank, psi, prior_config)
+            z = code_for(method, t2g, bank, psi, prior_config, p.text)
             mesh = t2g.space.decode(z, resolution=int(resolution))
             row = {"method": method, "prompt": p.text, "group": p.group, "words": list(p.words),
                    "expected": {k: sorted(map(str, v)) for k, v in p.expected.items()},
@@ -111,8 +118,10 @@ def markdown(rows, chances: dict, splits, methods, command: str, resolution: int
              "(`wordrobe_lite.garments.measure`); an attribute is right when the measured class is one the words "
              "allow, a prompt when all its attributes are.  Chance: a training garment drawn at random.", "",
              "Methods: **paper** = WordRobe's weakly supervised MLP_map (§3.2); **nearest** = its code moved onto the "
-             "nearest training codes; **retrieval** = the retrieval prior over the training captions "
-             "(`wordrobe_lite.text.prior`, the default of `wordrobe generate`).", ""]
+             "nearest training codes; **captions** = the retrieval prior over the training captions alone "
+             "(`wordrobe_lite.text.prior`, `lexicon=False`): on held-out words, the measure of words never seen; "
+             "**default** = the same after the lexicon's known words narrow the garments (what `wordrobe generate` "
+             "does; the lexicon knows held-out words as a dictionary does, no training caption holds them).", ""]
     for split in splits:
         lines += [f"## {split} words", "", "| method | kind | sleeve | hem | hood | every attribute | one piece | "
                   "openings of its kind | code off the manifold (median ratio) |", "|---|---|---|---|---|---|---|---|---|"]
@@ -174,7 +183,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--split", action="append", choices=("dev", "heldout", "train"), default=None,
                     help="lexicon split(s) to write prompts from (default: dev and heldout)")
-    ap.add_argument("--method", action="append", choices=METHODS, default=None, help="default: all three")
+    ap.add_argument("--method", action="append", choices=METHODS, default=None, help="default: all four")
     ap.add_argument("--mapping", default=None, help="mapping model file or run (default: the shipped one)")
     ap.add_argument("--pairs", default=None, help="pairs cache of the mapping (for a mapping without a bank)")
     ap.add_argument("--resolution", type=int, default=128, help="MeshUDF resolution of the decoded prompts")
@@ -206,7 +215,7 @@ def main(argv=None) -> int:
         bank = Bank.from_pairs(pairs_for_mapping(t2g.mapping, t2g.embedder, t2g.space, args.pairs,
                                                  progress=not args.no_progress))
     cfg = t2g.mapping.prior
-    cfg = PriorConfig(cfg.mode, args.k or cfg.k, args.temperature or cfg.temperature)
+    cfg = PriorConfig("retrieval", args.k or cfg.k, args.temperature or cfg.temperature)
     battrs = bank_attributes(bank)
     rows, meshes, chances, gallery = [], {}, {}, {}
     for split in splits:

@@ -111,3 +111,19 @@ def test_score_counts_an_attribute_right_only_when_the_words_allow_it():
     p = next(x for x in lexicon_prompts("train", combinations=0) if x.text == "a pair of jeans")
     assert score(p, {"kind": "trousers", "hood": False, "hem": "full"})["all"]
     assert not score(p, {"kind": "skirt", "hood": False, "hem": "knee"})["kind"]
+
+
+def test_known_words_narrow_the_bank_before_the_captions_rank_it():
+    cats = ["pants_straight_sides", "skirt_4_panels", "dress_sleeveless", "tee"]
+    params = [sample_params(c, s) for c in cats for s in range(6)]
+    category = np.repeat(np.arange(4), 6)
+    rng = np.random.default_rng(1)
+    bank = prior.Bank(rng.normal(size=(24, 4)), rng.normal(size=(24, 2, 8)), category, cats,
+                      [f"g{i}" for i in range(24)], params)
+    mask, found = prior.lexicon_mask(bank, "a pair of baggy jeans")
+    assert found == ["jeans", "baggy"] and mask.any()
+    assert all(bank.category_of(i) == "pants_straight_sides" for i in np.nonzero(mask)[0])
+    assert all(lexicon.attributes("pants_straight_sides", params[i])["kind"] == "trousers" for i in np.nonzero(mask)[0])
+    r = prior.retrieve(bank, rng.normal(size=8), prior.PriorConfig(k=3), prompt="a pair of baggy jeans")
+    assert set(r.indices) <= set(np.nonzero(mask)[0])
+    assert prior.lexicon_mask(bank, "something warm")[0].all()          # no known word: every garment stays

@@ -490,7 +490,7 @@ def test_train_mapping_cli_on_a_dataset_folder_exports_and_resumes(fakes, models
     data = fakes.make_fake_dataset(tmp_path / "data")
     args = ["train", "mapping", "--data", str(data), "--out", str(tmp_path / "run"), "--preset", "tiny", "--steps",
             "20", "--pairs", str(tmp_path / "pairs"), "--no-progress", "--threads", "1"]
-    assert main(args + ["--export", str(tmp_path / "m.pt")]) == 0
+    assert main(args + ["--export", str(tmp_path / "m.pt"), "--bank-fit-steps", "2"]) == 0
     assert "held-out MSE" in capsys.readouterr().out
     m = load_mapping(tmp_path / "m.pt")
     assert m.config.supervision == "weak" and m.info["pairs"]["n_test"] == 1 and m.info["pairs"]["n_train"] == 5

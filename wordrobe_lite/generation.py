@@ -453,7 +453,8 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = time.perf_counter()
     psi = t2g.embed_prompt(req.geometry_prompt) if picture is None else t2g.embed_picture(picture)
     t = tick("embed", t)
-    code = t2g.mapping.text_code(psi, prior) if picture is None else t2g.mapping.image_code(psi, prior)
+    code = (t2g.mapping.text_code(psi, prior, req.geometry_prompt) if picture is None
+            else t2g.mapping.image_code(psi, prior))
     z = np.asarray(code.z, np.float64)
     t = tick("map", t)
     decoded = t2g.decode(z, req.resolution)

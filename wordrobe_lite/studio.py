@@ -221,7 +221,7 @@ class Studio:
         prompt = check_prompt(prompt)
         if prompt not in self._latents:
             psi = self.t2g.embed_prompt(prompt)
-            self._latents[prompt] = (np.asarray(self.t2g.mapping.text_code(psi).z, np.float64), psi)
+            self._latents[prompt] = (np.asarray(self.t2g.mapping.text_code(psi, prompt=prompt).z, np.float64), psi)
         return self._latents[prompt]
 
     def _textured_result(self, geometry, decoded, z, psi, texture_prompt: str, timings: dict, simp: dict,

@@ -39,7 +39,9 @@ from ..text.garment import (
 from ..text.map_net import latent_identity
 from ..text.map_train import open_models, pairs_for_mapping, read_checkpoint, train_from_models
 from ..text.mapping import export_asset, load_mapping
-from ..text.prior import Bank
+from ..data.dataset import open_dataset
+from ..text.pairs import dataset_garments, procedural_garments
+from ..text.prior import BANK_FIT_STEPS, BANK_PER_CATEGORY, fitted_bank
 from .directions import open_directions, open_space
 from .train import train_subparsers
 
@@ -93,6 +95,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--resume", action="store_true", help="continue the interrupted run in --out exactly")
     p.add_argument("--pairs", default=None, help="folder caching the renders and embeddings "
                                                 "(default: $WORDROBE_CACHE/mapping_pairs/<settings>)")
+    p.add_argument("--bank-fit-steps", type=int, default=BANK_FIT_STEPS, metavar="STEPS",
+                   help="fitting steps of each code of the exported prior bank (0: the encoder's codes)")
+    p.add_argument("--bank-per-category", type=int, default=BANK_PER_CATEGORY, metavar="N",
+                   help="training garments per category in the exported prior bank")
     p.add_argument("--export", default=None, metavar="FILE.pt",
                    help="also write the finished run as a small model file here")
     p.add_argument("--threads", type=int, help="torch CPU threads")
@@ -260,10 +266,17 @@ def _train_mapping(args) -> int:
           f"held-out MSE {r['mse_image']:.4f} on renders, {r['mse_text']:.4f} on captions, "
           f"{r['mse_const']:.4f} for the mean latent; {path}")
     if args.export:
-        # the retrieval prior's bank: the training garments of the same (cached) pairs
+        # the retrieval prior's bank: training garments of the same (cached) pairs, their codes fitted (cached too)
         space, emb = open_models(args.latent, args.embedder, args.embedder_weights)
-        pairs = pairs_for_mapping(load_mapping(path), emb, space, args.pairs)
-        print(f"wrote {export_asset(path, args.export, bank=Bank.from_pairs(pairs))}")
+        m = load_mapping(path)
+        pairs = pairs_for_mapping(m, emb, space, args.pairs)
+        refs = {r.id: r for rs in (dataset_garments(args.data, m.config, args.seed) if args.data else
+                                   procedural_garments(m.config, args.seed)).values() for r in rs}
+        cache = Path(pairs.info["dir"]) / "bank_fit" / f"{latent_identity(space)['digest']}-s{args.bank_fit_steps}"
+        bank = fitted_bank(pairs, refs, space, steps=args.bank_fit_steps, per_category=args.bank_per_category,
+                           cache=cache, dataset=open_dataset(args.data) if args.data else None,
+                           progress=not args.no_progress)
+        print(f"wrote {export_asset(path, args.export, bank=bank)} (prior bank: {len(bank)} garments)")
     return 0
 
 
@@ -280,7 +293,7 @@ def _generate(args, kind: str) -> int:
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     if kind == "text":
         psi = t2g.embed_prompt(prompt)
-        code = t2g.mapping.text_code(psi)
+        code = t2g.mapping.text_code(psi, prompt=prompt)
         z = code.z
         for w in prompt_warnings(prompt):
             print(f"warning: {w}")

@@ -94,7 +94,7 @@ class Text2Garment:
     def latent_from_text(self, prompt: str) -> np.ndarray:
         """The latent (L,) of a prompt: its text embedding through ``MLP_map`` and the mapping's prior
         (`wordrobe_lite.text.prior`; the shipped mapping retrieves training garments by their captions)."""
-        return self.mapping.text_code(self.embed_prompt(prompt)).z
+        return self.mapping.text_code(self.embed_prompt(prompt), prompt=check_prompt(prompt)).z
 
     def latent_from_image(self, image) -> np.ndarray:
         """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``, moved

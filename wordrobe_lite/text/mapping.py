@@ -67,19 +67,20 @@ class Mapping:
     def _mode(self, mode: str | None) -> PriorConfig:
         if mode is None:
             return self.prior
-        cfg = PriorConfig(mode, self.prior.k, self.prior.temperature)
+        cfg = PriorConfig(mode, self.prior.k, self.prior.temperature, self.prior.lexicon)
         if cfg.mode != "none" and self.bank is None:
             raise ValueError(f"the prior {cfg.mode!r} needs a bank of training garments, and {self.name} has none; "
                              f"re-export it with `{SHIP_COMMAND}` or use --prior none")
         return cfg
 
-    def text_code(self, psi, mode: str | None = None) -> Retrieval:
+    def text_code(self, psi, mode: str | None = None, prompt: str | None = None) -> Retrieval:
         """The code of a prompt's text embedding ``psi`` (D,) under the prior (`wordrobe_lite.text.prior`;
-        ``mode`` overrides the mapping's own: "retrieval", "nearest" or "none", the paper's MLP_map alone)."""
+        ``mode`` overrides the mapping's own: "retrieval", "nearest" or "none", the paper's MLP_map alone); the
+        ``prompt`` itself lets the retrieval use the lexicon's known words."""
         cfg = self._mode(mode)
         z = self(psi)
         if cfg.mode == "retrieval":
-            return retrieve(self.bank, psi, cfg)
+            return retrieve(self.bank, psi, cfg, prompt)
         if cfg.mode == "nearest":
             return nearest(self.bank, z, cfg)
         return Retrieval(np.asarray(z, np.float64), np.zeros(0, np.int64), np.zeros(0), "none")

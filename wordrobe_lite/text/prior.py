@@ -7,8 +7,12 @@ code of a prompt lies farther from every training code than the training codes l
 the nearest training code instead parts the legs.  A prior keeps generated codes on the garment manifold.
 
 **The bank** (`Bank`): the mapping's training garments (`wordrobe_lite.text.pairs`: all 19 categories), each with
-its latent φ (the encoder's mean code), its captions' text embeddings (unit vectors of the embedder the mapping
-was trained with), its category and its design parameters.  It is stored in the mapping's model file.
+its latent φ, its captions' text embeddings (unit vectors of the embedder the mapping was trained with), its
+category and its design parameters.  It is stored in the mapping's model file.  φ is the garment's *fitted* code
+(`fitted_bank`: `wordrobe_lite.latent.fit.fit_code` from the encoder's code, ``BANK_FIT_STEPS`` steps, the first
+``BANK_PER_CATEGORY`` training garments of each category), not the encoder's: the encoder reconstructs unseen
+categories at about twice the fitted chamfer distance, and a generated garment is only as good as the codes it
+mixes.
 
 **Modes** (`PriorConfig.mode`):
 
@@ -18,8 +22,15 @@ was trained with), its category and its design parameters.  It is stored in the 
 * ``"retrieval"`` (the default for text): the prompt's text embedding is compared with every training caption
   (cosine; a garment scores its best caption), and ``z`` is the softmax-weighted (``temperature``) mean of the
   codes of the ``k`` best garments of the best garment's category.  Text is compared with text, in the locked
-  text tower's own space, so words no caption used still land near the captions that mean the same
-  (held-out words, `wordrobe_lite.garments.lexicon`).  A picture has no words: it uses ``"nearest"``.
+  text tower's own space, so words no caption used can still land near the captions that mean the same.  A picture
+  has no words: it uses ``"nearest"``.
+
+**Known words** (``lexicon=True``, the default): the garment lexicon (`wordrobe_lite.garments.lexicon`) knows what
+its words ask for, so before ranking, the bank is narrowed to the garments that fit the most of the prompt's
+lexicon words ("jeans": trousers; "knee-length": a knee-length hem), nouns counting double (`lexicon_mask`).  Words
+the lexicon does not know only move the ranking.  The lexicon is a dictionary, not training data: its held-out
+words are in no caption, so ``lexicon=False`` on held-out words measures what the learned path alone makes of words
+it never saw (``experiments/text2garment_eval.py`` reports both).
 
 `Retrieval` records which training garments a code came from (garment.json's ``prior``).
 """
@@ -27,11 +38,21 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
+
+from .. import fileio
+from ..garments import lexicon as lex
+from ..latent.fit import fit_code
 
 PRIOR_MODES = ("none", "nearest", "retrieval")
+#: Fitting steps and garments per category of the shipped bank (`fitted_bank`).
+BANK_FIT_STEPS = 60
+BANK_PER_CATEGORY = 24
 
 
 @dataclass(frozen=True)
@@ -41,6 +62,7 @@ class PriorConfig:
     mode: str = "retrieval"
     k: int = 8
     temperature: float = 0.02
+    lexicon: bool = True
 
     def __post_init__(self):
         if self.mode not in PRIOR_MODES:
@@ -103,6 +125,58 @@ class Bank:
     def category_of(self, i: int) -> str:
         return str(self.categories[int(self.category[int(i)])])
 
+    @cached_property
+    def attributes(self) -> list[dict]:
+        """`lexicon.attributes` of every garment (what the lexicon's words are checked against)."""
+        return [lex.attributes(self.category_of(i), self.params[i]) for i in range(len(self))]
+
+
+def fitted_bank(pairs, refs: dict, space, steps: int = BANK_FIT_STEPS, per_category: int = BANK_PER_CATEGORY,
+                cache=None, shard: tuple = (0, 1), dataset=None, progress: bool = False) -> Bank | None:
+    """The bank of the first ``per_category`` training garments of each category of ``pairs``, each code fitted
+    (``steps`` of `fit_code` from the pairs' encoder code ``phi``).  ``refs``: id -> `pairs.GarmentRef` (how to
+    rebuild each mesh); ``cache``: a folder of one ``<id>.npz`` per fitted code, written atomically, so that a run
+    resumes and several processes can share the work (``shard=(i, n)``: this process fits every n-th garment from
+    the i-th).  Returns None while garments of other shards are still missing from the cache."""
+    tr = pairs.train()
+    keep = np.concatenate([np.nonzero(tr.category == c)[0][: int(per_category)] for c in np.unique(tr.category)])
+    keep.sort()
+    i0, n = int(shard[0]), int(shard[1])
+    codes: dict = {}
+    for j, g in enumerate(tqdm(keep, desc="fitting the bank's codes", disable=not progress)):
+        gid = str(tr.ids[g])
+        path = None if cache is None else Path(cache) / f"{gid}.npz"
+        if path is not None and path.is_file():
+            with np.load(path) as f:
+                codes[g] = f["code"]
+            continue
+        if j % n != i0:
+            continue
+        mesh = refs[gid].load(dataset)[0]
+        z = np.asarray(fit_code(space, mesh, z0=tr.phi[g], steps=int(steps), seed=0).code, np.float32)
+        if path is not None:
+            fileio.write_npz(path, {"code": z})
+        codes[g] = z
+    if len(codes) < len(keep):
+        return None
+    return Bank(np.stack([codes[g] for g in keep]), tr.text[keep], tr.category[keep], list(pairs.categories),
+                tr.ids[keep], [tr.params[g] for g in keep])
+
+
+def lexicon_mask(bank: Bank, prompt: str) -> tuple[np.ndarray, list[str]]:
+    """(G,) the garments that fit the most of the lexicon words in ``prompt`` (nouns count double), and those
+    words; all garments when the prompt holds none (or the bank has no design parameters)."""
+    found = [t for t in lex.find_words(prompt)]
+    if not found or len(bank.params) != len(bank):
+        return np.ones(len(bank), bool), []
+    cats = [bank.category_of(i) for i in range(len(bank))]
+    score = np.zeros(len(bank))
+    for t in found:
+        w = lex.word(t)
+        fits = np.array([w.fits(c, a) for c, a in zip(cats, bank.attributes)], float)
+        score += (2.0 if w.part == "noun" else 1.0) * fits
+    return score == score.max(), found
+
 
 @dataclass(frozen=True)
 class Retrieval:
@@ -120,10 +194,12 @@ class Retrieval:
             for i, w in zip(self.indices, self.weights)]}
 
 
-def _mix(bank: Bank, scores: np.ndarray, k: int, temperature: float, mode: str) -> Retrieval:
-    """Softmax-weighted mean of the ``k`` best-scoring garments of the best garment's category."""
+def _mix(bank: Bank, scores: np.ndarray, k: int, temperature: float, mode: str, allowed=None) -> Retrieval:
+    """Softmax-weighted mean of the ``k`` best-scoring (``allowed``) garments of the best garment's category."""
+    if allowed is not None:
+        scores = np.where(allowed, scores, -np.inf)
     best = int(np.argmax(scores))
-    same = np.nonzero(bank.category == bank.category[best])[0]
+    same = np.nonzero((bank.category == bank.category[best]) & np.isfinite(scores))[0]
     top = same[np.argsort(-scores[same], kind="stable")[: int(k)]]
     w = np.exp((scores[top] - scores[top].max()) / float(temperature))
     w = w / w.sum()
@@ -138,9 +214,11 @@ def caption_scores(bank: Bank, psi) -> np.ndarray:
     return (bank.text @ v).max(axis=1).astype(np.float64)
 
 
-def retrieve(bank: Bank, psi, config: PriorConfig = PriorConfig()) -> Retrieval:
-    """The ``"retrieval"`` code of a prompt's text embedding ``psi`` (module docstring)."""
-    return _mix(bank, caption_scores(bank, psi), config.k, config.temperature, "retrieval")
+def retrieve(bank: Bank, psi, config: PriorConfig = PriorConfig(), prompt: str | None = None) -> Retrieval:
+    """The ``"retrieval"`` code of a prompt's text embedding ``psi`` (module docstring); with ``prompt`` and
+    ``config.lexicon``, among the garments that fit its lexicon words (`lexicon_mask`)."""
+    allowed = lexicon_mask(bank, prompt)[0] if prompt is not None and config.lexicon else None
+    return _mix(bank, caption_scores(bank, psi), config.k, config.temperature, "retrieval", allowed)
 
 
 def nearest(bank: Bank, z, config: PriorConfig = PriorConfig()) -> Retrieval:
