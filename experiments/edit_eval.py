@@ -13,10 +13,15 @@ the *decoded original*, so the numbers measure the edit and not the reconstructi
 * **longer / shorter**: the hem (2nd percentile of y, `prompt_suite.geometry_measures`) moves down / up by more
   than one voxel.  Garments whose hem has no room for one step of the directions (0.15 m) inside their category's
   range are skipped (a floor-length skirt cannot get longer).  Rest: the cloth 0.1 m above both hems;
-* **looser / tighter**: the girth where the ease acts moves out / in by more than one voxel: the front-to-back
-  extent (95th - 5th percentile of z) of the cloth within 0.25 m of the body axis between the waist and the chest
-  (tops), in the 0.15 m above the hem (skirts and dresses: flare) or between the hem and the knee (trousers and
-  jumpsuits).  The same room rule as for the hem.  Rest: how far the hem and the sleeve reach move (mm, mean);
+* **looser / tighter**: the girth where the ease acts (`wordrobe_lite.latent.directions.ease_measure`, the measure
+  the ease steps are calibrated with on the bank) moves out / in by more than one voxel: the front-to-back extent
+  (95th - 5th percentile of z) of the cloth within 0.25 m of the body axis between the waist and the chest (tops) or
+  in the 0.15 m above the hem (skirts and dresses: flare); for trousers and jumpsuits the width across both legs
+  (97.5th - 2.5th percentile of x) between the hem and the knee (the 0.12 m above the hem for shorts), since the
+  generator's ``leg_ease`` puts the extra room outwards (the legs stay apart) and the latent model decodes the
+  legs' depth with a floor (module docstring of the directions).  The same room rule as for the hem, with the
+  nominal step (``ease_share`` of the range; the calibrated multiple scales the latent step, not what it means).
+  Rest: how far the hem and the sleeve reach move (mm, mean);
 * **add / remove the sleeves**: the sleeve reach (99th percentile of |x| above the waist, T-pose) ends above / below
   0.30 m (the shoulder is at 0.20 m) having moved by more than one voxel.  Rest: the torso (|x| < 0.18 m, below
   the neck);
@@ -50,6 +55,7 @@ from wordrobe_lite.geometry.frame import NET_SCALE
 from wordrobe_lite.latent.directions import (
     GROUP_PARAMS,
     PART_PRESENT,
+    ease_measure,
     group_of,
     load_directions,
     part_measure,
@@ -77,22 +83,12 @@ SUITE = {
 }
 
 
-def girth(mesh, group: str, hem: float) -> float | None:
-    """Front-to-back extent (m) of the cloth near the body axis where the ease acts (module docstring)."""
-    v = np.asarray(mesh.vertices, np.float64)
-    v = v[np.abs(v[:, 0]) < 0.25]
-    lo, hi = {"top": (FR.waist_y, FR.chest_y), "skirt": (hem, hem + 0.15), "legs": (hem + 0.02, FR.knee_y)}[group]
-    band = v[(v[:, 1] >= lo) & (v[:, 1] <= hi)]
-    return None if len(band) < 10 else float(np.percentile(band[:, 2], 95) - np.percentile(band[:, 2], 5))
-
-
 def measure(mesh, kind: str, group: str) -> float | None:
     if len(mesh.vertices) == 0:
         return None
     if kind in ("sleeves", "hood"):
         return part_measure(mesh, kind, FR)
-    hem = geometry_measures(mesh)["hem_height"]
-    return hem if kind == "hem" else girth(mesh, group, hem)
+    return geometry_measures(mesh)["hem_height"] if kind == "hem" else ease_measure(mesh, group, FR)
 
 
 def chamfer_mm(a, b, keep, n: int = 20_000, seed: int = 0) -> float | None:
@@ -227,7 +223,8 @@ def main(argv=None) -> None:
              "(sleeves reaching past 0.30 m, a hood 0.20 m above the neck) or absent. 'edit' is the mean |change| of "
              "the measure, 'rest' how far the garment moved outside the edited region (symmetric mean "
              "nearest-neighbour distance; for looser/tighter: how far the hem and sleeve reach moved); both mm. "
-             "The measures and regions are in the script's docstring."), "",
+             "Looser/tighter measure the girth where the ease acts (`ease_measure`; for trousers and jumpsuits the "
+             "width across both legs below the knee). The measures and regions are in the script's docstring."), "",
              "| edit (measure) | method | feature prompt | garments | right | mean change (mm) | edit (mm) | rest (mm) |",
              "|---|---|---|---:|---:|---:|---:|---:|"]
     for s in summary:

@@ -1,6 +1,6 @@
 """Latent attribute-direction edits (wordrobe_lite.latent.directions, ``wordrobe edit``): the shipped directions
-match the shipped latent model, "longer" lengthens a fresh skirt, "remove the sleeves" takes a fresh tee's sleeves
-off, edits that do not apply are refused with what the garment is, phrases parse, a foreign latent model is refused
+match the shipped latent model, "longer" lengthens a fresh skirt, "looser" widens a fresh pair of trousers' legs,
+"remove the sleeves" takes a fresh tee's sleeves off, edits that do not apply are refused with what the garment is, phrases parse, a foreign latent model is refused
 with the command that re-derives the directions, and the CLI uses the method the phrase calls for."""
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from wordrobe_lite.latent.directions import (
     EDITS,
     REDERIVE_COMMAND,
     DirectionsMismatch,
+    ease_measure,
     load_directions,
     parse_edit,
     part_measure,
@@ -36,13 +37,16 @@ def dirs(pretrained_space):
     return load_directions(None, latent_identity(pretrained_space))
 
 
-def _fresh(category: str, room=None, start: int = 961_000):
-    """A procedural garment with a seed the directions' bank never used (hem with ``room`` m above its low end)."""
+def _fresh(category: str, room=None, start: int = 961_000, ease_below=None):
+    """A procedural garment with a seed the directions' bank never used (hem with ``room`` m above its low end;
+    ``leg_ease`` under ``ease_below`` m)."""
+    def fits(p: dict) -> bool:
+        return ((room is None or p["hem_y"] >= param_space(category)["hem_y"]["low"] + room)
+                and (ease_below is None or p["leg_ease"] < ease_below))
+
     seed = start
-    if room is not None:
-        low = param_space(category)["hem_y"]["low"]
-        while sample_params(category, seed)["hem_y"] < low + room:
-            seed += 1
+    while not fits(sample_params(category, seed)):
+        seed += 1
     return build_garment(category, seed)
 
 
@@ -63,6 +67,17 @@ def test_longer_moves_a_fresh_skirts_decoded_hem_down(pretrained_space, dirs):
     before = geometry_measures(pretrained_space.decode(z, RES))["hem_height"]
     after = geometry_measures(pretrained_space.decode(e.z, RES))["hem_height"]
     assert after < before - VOXEL, (before, after)
+
+
+def test_looser_widens_a_fresh_pair_of_trousers_decoded_legs(pretrained_space, dirs):
+    g = _fresh("pants_straight_sides", ease_below=0.035)      # room for one step (half the 0.015-0.06 m range)
+    z = pretrained_space.encode(g.mesh, seed=g.seed)
+    e = dirs.edit(z, "make it looser")
+    assert e.edit == "looser" and e.group == "legs" and e.detail["parameter"] == "leg_ease"
+    assert e.detail["scale"] >= 1.0
+    before = ease_measure(pretrained_space.decode(z, RES), "legs")
+    after = ease_measure(pretrained_space.decode(e.z, RES), "legs")
+    assert before is not None and after is not None and after > before + VOXEL, (before, after)
 
 
 def test_remove_the_sleeves_takes_a_fresh_tees_sleeves_off(pretrained_space, dirs):

@@ -33,8 +33,8 @@ def add_parser(subparsers) -> None:
         "directions", help="fit the latent attribute directions of `wordrobe edit` (longer, looser, add a hood, ...)",
         description="Encode procedural garments of all 19 categories (and their sleeve/hood twins) with the latent "
                     "model, fit continuous directions (hem, ease) by regression on their design parameters and part "
-                    "directions (sleeves, hood) from matched twins, calibrate the part steps on decoded garments, "
-                    "and write the directions with the latent model's identity to --out (atomically). "
+                    "directions (sleeves, hood) from matched twins, calibrate the part and ease steps on decoded "
+                    "garments, and write the directions with the latent model's identity to --out (atomically). "
                     "Deterministic per --seed.")
     p.add_argument("--latent", default="pretrained", help="latent model: a run folder of `wordrobe train latent`, "
                                                          "a model file, or 'pretrained' (the shipped one)")
@@ -69,6 +69,7 @@ def _train_directions(args) -> int:
     dirs = fit_directions(bank, latent_identity(space), config, space=space)
     path = dirs.save(args.out)
     scales = ", ".join(f"{a}->{b} x{s:g}" for (a, b, _), s in zip(dirs.pairs, dirs.part_scale))
+    ease = ", ".join(f"{g} {n} x{s:g}" for (g, n), s in zip(dirs.cont, dirs.cont_scale) if n != "hem_y")
     print(f"edit directions fitted on {len(bank['codes'])} garments in {time.time() - t0:.0f} s (part steps: "
-          f"{scales}); wrote {path}")
+          f"{scales}; ease steps: {ease}); wrote {path}")
     return 0

@@ -20,6 +20,18 @@ projected off the others so that they stay put):
   other parameters' and the part directions (the textbook InterFaceGAN step): both move the decoded hem alike, but
   the projected ridge step took the sleeves off some dresses and jumpsuits ("longer" on a dress: sleeve reach
   0.74 -> 0.21 m), the fitted one kept them (0.74 -> 0.74 m).
+* **Ease steps calibrated on decoded garments** (`calibrate_ease`, as the part steps are): the latent model decodes
+  the ease compressed, so a step that moves the *predicted* parameter by half its range may barely move the decoded
+  cloth.  Each group's ease step is multiplied by the smallest of `EASE_SCALES` that moves `ease_measure` of decoded
+  bank garments (4 per category and sign with room for the step; never the evaluation garments) by more than a voxel
+  for all but one in eight.  For trousers and jumpsuits the measure is the width across both legs below the knee,
+  not their front-to-back depth: the generator puts ``leg_ease`` outwards (each leg's radius and its offset from the
+  body axis grow, so the width moves about twice as much as the depth), and the latent model decodes the depth with
+  a floor (bank trousers of ``leg_ease`` 0.028-0.057 m: true depth 0.16-0.22 m, decoded 0.16-0.19 m).  Measured on
+  the 40 calibration trousers and jumpsuits (resolution 48, voxel 40 mm), the depth moved by more than a voxel for
+  0 of 40 at 1x the step (median 14 mm looser, 12 mm tighter) and 1 of 40 at 1.5x; the width for 26 of 40 at 1x
+  (46 / 39 mm) and 36 of 40 at 1.5x (79 / 52 mm): legs x1.5.  Tops take x1.75, skirts and dresses x1 (the hem steps
+  are not scaled).  ``experiments/edit_eval.py`` measures "looser"/"tighter" with the same `ease_measure`.
 * **Part edits** ("add sleeves"/"remove the sleeves", "add a hood"/"remove the hood") from the category pairs that
   differ by one part (`wordrobe_lite.garments.params.part_pairs`): the mean matched-twin difference of the pair the
   garment belongs to (which pair: the nearest bank codes), times a multiple calibrated on decoded bank garments
@@ -52,6 +64,7 @@ from ..data.dataset import garment_seed
 from ..garments import CATEGORIES, build_garment, generate_twin
 from ..garments.frame import frame
 from ..garments.params import FEATURES, param_space, part_pairs
+from ..geometry.frame import NET_SCALE
 from ..geometry.mesh import sample_surface, to_network_mesh
 from ..paths import ASSETS
 
@@ -60,7 +73,7 @@ DEFAULT_ASSET = ASSETS / "edit_directions.npz"
 #: The one command that re-derives the shipped asset.
 REDERIVE_COMMAND = "bash experiments/train_directions.sh"
 ASSET_FORMAT = "wordrobe_lite.edit_directions"
-ASSET_VERSION = 1
+ASSET_VERSION = 2
 
 #: Kind groups: a hem or an ease means one thing within a group.
 GROUPS = {"top": ("top",), "skirt": ("skirt", "dress"), "legs": ("pants", "jumpsuit")}
@@ -78,15 +91,19 @@ EDITS = {
 PARTS = {"sleeves": ("sleeveless", False), "hood": ("hood", True)}
 #: Multiples of a pair's mean twin difference tried by `calibrate_parts`.
 PART_SCALES = (1.0, 1.25, 1.5, 1.75, 2.0)
+#: Multiples of a fitted ease step tried by `calibrate_ease`.
+EASE_SCALES = (1.0, 1.25, 1.5, 1.75, 2.0)
 
 
 @dataclass(frozen=True)
 class DirectionsConfig:
     """How the directions are fitted (`fit_directions`; notebook 03).
 
-    ``steps``: how far one edit (``amount=1``) moves the predicted parameter, in its units: 0.12 m of hem, and for
-    the ease a share of its range within the group's categories (``ease_share``).  ``ridge``: the ridge penalty as
-    a share of the codes' mean variance.  ``twins_per_pair``: matched twins built per part pair and direction.
+    ``hem_step`` / ``ease_share``: how far the fitted step moves the predicted parameter, in its units: 0.15 m of
+    hem, and for the ease a share of its range within the group's categories; one edit (``amount=1``) is that step
+    times its calibrated multiple (`calibrate_ease`).  ``ridge``: the ridge penalty as a share of the codes' mean
+    variance.  ``twins_per_pair``: matched twins built per part pair and direction.  ``calibrate``: decoded bank
+    garments per side of a part pair, and per category and sign of an ease, that calibrate a step.
     """
 
     per_category: int = 24
@@ -97,7 +114,7 @@ class DirectionsConfig:
     hem_step: float = 0.15            # metres of hem per edit
     ease_share: float = 0.5           # share of the ease parameter's range per edit
     knn: int = 7
-    calibrate: int = 4                # bank garments per side decoded to calibrate a part step
+    calibrate: int = 4                # bank garments per side (per category and sign: ease) to calibrate a step
     calibrate_resolution: int = 48
     categories: tuple = field(default_factory=lambda: tuple(CATEGORIES))
 
@@ -258,6 +275,33 @@ def part_measure(mesh, part: str, fr=None) -> float:
     return float(np.percentile(v[:, 1], 99.5) - fr.neck_y) if len(v) else -1.0
 
 
+def ease_measure(mesh, group: str, fr=None) -> float | None:
+    """Where the ease acts on a decoded mesh (canonical metres, T-pose; what "looser"/"tighter" move), None with
+    fewer than 10 vertices there.  Tops: the front-to-back extent (95th - 5th percentile of z) of the cloth within
+    0.25 m of the body axis between the waist and the chest; skirts and dresses: the same in the 0.15 m above the hem
+    (2nd percentile of y); trousers and jumpsuits: the width across both legs (97.5th - 2.5th percentile of x)
+    between the hem and the knee, or in the 0.12 m above the hem where the hem is above the knee (shorts)."""
+    fr = frame() if fr is None else fr
+    v = np.asarray(mesh.vertices, np.float64)
+    if len(v) < 10:
+        return None
+    hem = float(np.percentile(v[:, 1], 2))
+    if group == "legs":
+        v = v[np.abs(v[:, 0]) < 0.4]
+        band = v[(v[:, 1] >= hem + 0.02) & (v[:, 1] <= max(fr.knee_y, hem + 0.12))]
+        return None if len(band) < 10 else float(np.percentile(band[:, 0], 97.5) - np.percentile(band[:, 0], 2.5))
+    v = v[np.abs(v[:, 0]) < 0.25]
+    lo, hi = (fr.waist_y, fr.chest_y) if group == "top" else (hem, hem + 0.15)
+    band = v[(v[:, 1] >= lo) & (v[:, 1] <= hi)]
+    return None if len(band) < 10 else float(np.percentile(band[:, 2], 95) - np.percentile(band[:, 2], 5))
+
+
+def has_room(category: str, params: dict, name: str, sign: float, delta: float) -> bool:
+    """Whether moving parameter ``name`` by ``sign * delta`` keeps it inside its category's range."""
+    spec = param_space(category)[name]
+    return spec["low"] <= params[name] + sign * delta <= spec["high"]
+
+
 #: `part_measure` above which a decoded garment has the part: sleeves reach past the shoulder (0.20 m) by 0.1 m; a
 #: hood rises 0.2 m above the neck (the head is 0.28 m tall, a collar stays under 0.1 m).
 PART_PRESENT = {"sleeves": 0.30, "hood": 0.20}
@@ -267,8 +311,9 @@ def fit_directions(bank: dict, identity: dict, config: DirectionsConfig = Direct
                    space=None) -> Directions:
     """Fit every edit's direction on ``bank`` (`build_bank`); ``identity`` is the latent model's (stored).
 
-    With ``space`` (the latent model), each part pair's step is calibrated on decoded bank garments
-    (`calibrate_parts`); without it, the step is the mean twin difference itself.
+    With ``space`` (the latent model), each part pair's step and each ease step are calibrated on decoded bank
+    garments (`calibrate_parts`, `calibrate_ease`); without it, the steps are the mean twin difference and the
+    fitted step themselves.
     """
     Z, cats, twin_of = bank["codes"], bank["category"], bank["twin_of"]
     L = Z.shape[1]
@@ -308,10 +353,17 @@ def fit_directions(bank: dict, identity: dict, config: DirectionsConfig = Direct
     d = Directions(
         codes=Z[base].astype(np.float32), category=np.asarray(cats)[base], identity=dict(identity),
         config=config.to_dict(), pairs=pairs, part_steps=part_dirs, part_scale=np.ones(len(pairs)),
-        cont=cont, cont_w=np.asarray(cont_w), cont_b=np.asarray(cont_b), cont_steps=np.asarray(cont_step))
+        cont=cont, cont_w=np.asarray(cont_w), cont_b=np.asarray(cont_b), cont_steps=np.asarray(cont_step),
+        cont_scale=np.ones(len(cont)))
     if space is not None:
         d.part_scale = calibrate_parts(d, bank, space, config)
+        d.cont_scale = calibrate_ease(d, bank, space, config)
     return d
+
+
+def _enough(ok: int, n: int) -> bool:
+    """A calibration's bar: all but one in eight of the decoded bank garments show the edit."""
+    return n > 0 and ok >= n - n // 8
 
 
 def calibrate_parts(d: Directions, bank: dict, space, config: DirectionsConfig) -> np.ndarray:
@@ -331,11 +383,60 @@ def calibrate_parts(d: Directions, bank: dict, space, config: DirectionsConfig) 
                     present = len(mesh.vertices) > 0 and part_measure(mesh, part) > PART_PRESENT[part]
                     ok += present == (sign > 0)
                     n += 1
-            if ok >= n - 1:
+            if _enough(ok, n):
                 chosen = s
                 break
         scales.append(chosen)
     return np.asarray(scales, np.float64)
+
+
+def calibrate_ease(d: Directions, bank: dict, space, config: DirectionsConfig) -> np.ndarray:
+    """Per continuous direction, the multiple of the fitted step one edit takes (1 for the hem): for each ease
+    direction the smallest multiple (of `EASE_SCALES`) that moves `ease_measure` of decoded bank garments the right way
+    by more than one voxel (at ``config.calibrate_resolution``) for all but one in eight of them; the largest where
+    none does.  The garments: per category of the group and per sign, the first ``config.calibrate`` bank garments
+    (never a twin, never an evaluation garment) with room for the step in the design parameter (`has_room`) and a
+    measure.  As `calibrate_parts`, this follows the decoded geometry, not the regression: the latent model decodes
+    the ease compressed (module docstring)."""
+    Z, cats, twin_of, params = bank["codes"], bank["category"], bank["twin_of"], bank["params"]
+    res = int(config.calibrate_resolution)
+    voxel = 2.0 / res / NET_SCALE
+    base = {}
+
+    def measure(i, z):
+        mesh = space.decode(z, resolution=res)
+        return ease_measure(mesh, group_of(cats[i]))
+
+    scales = np.ones(len(d.cont))
+    for j, (g, name) in enumerate(d.cont):
+        if name == "hem_y":
+            continue
+        cases = []                                   # (bank index, sign)
+        for c in (c for c in config.categories if group_of(c) == g):
+            delta = float(config.ease_share) * (param_space(c)[name]["high"] - param_space(c)[name]["low"])
+            for sign in (+1.0, -1.0):
+                found = 0
+                for i in np.flatnonzero((twin_of < 0) & (cats == c)):
+                    if found == int(config.calibrate):
+                        break
+                    if not has_room(c, params[i], name, sign, delta):
+                        continue
+                    if i not in base:
+                        base[i] = measure(i, Z[i])
+                    if base[i] is not None:
+                        cases.append((i, sign))
+                        found += 1
+        chosen = EASE_SCALES[-1]
+        for s in EASE_SCALES:
+            ok = 0
+            for i, sign in cases:
+                m1 = measure(i, Z[i] + sign * s * d.cont_steps[j])
+                ok += m1 is not None and sign * (m1 - base[i]) > voxel
+            if _enough(ok, len(cases)):
+                chosen = s
+                break
+        scales[j] = chosen
+    return scales
 
 
 # --------------------------------------------------------------------------------------------------- applying
@@ -374,6 +475,7 @@ class Directions:
     cont_w: np.ndarray             # (C, L) ridge weights (the predicted parameter is w . z + b)
     cont_b: np.ndarray             # (C,)
     cont_steps: np.ndarray         # (C, L) the step moving the predicted parameter by +delta, others by 0
+    cont_scale: np.ndarray         # (C,) the multiple of it one edit takes (`calibrate_ease`; 1 for the hem)
 
     # -- reading a latent ----------------------------------------------------------------------------------
     def describe(self, z) -> dict:
@@ -444,10 +546,10 @@ class Directions:
         if what in ("length", "ease"):
             name = GROUP_PARAMS[info["group"]][0 if what == "length" else 1]
             j = self.cont.index((info["group"], name))
-            step = sign * amount * self.cont_steps[j]
+            step = sign * amount * self.cont_scale[j] * self.cont_steps[j]
             delta = float(self.cont_w[j] @ step)
             detail.update({"parameter": name, "predicted_before": float(self.cont_w[j] @ z + self.cont_b[j]),
-                           "predicted_change": delta})
+                           "predicted_change": delta, "scale": float(self.cont_scale[j])})
         else:
             j = self._pair(info, what, sign)
             if j is None:
@@ -477,7 +579,7 @@ class Directions:
                 "category": np.asarray(self.category, dtype=str), "part_steps": self.part_steps.astype(np.float32),
                 "part_scale": self.part_scale.astype(np.float32),
                 "cont_w": self.cont_w.astype(np.float32), "cont_b": self.cont_b.astype(np.float32),
-                "cont_steps": self.cont_steps.astype(np.float32)}
+                "cont_steps": self.cont_steps.astype(np.float32), "cont_scale": self.cont_scale.astype(np.float32)}
 
     def save(self, path) -> Path:
         """Write the asset atomically (`wordrobe_lite.fileio.write_npz`: the same fit gives the same bytes)."""
@@ -500,11 +602,11 @@ class Directions:
             raise ValueError(f"{path} is not a version-{ASSET_VERSION} edit-directions file; re-derive it with "
                              f"`{REDERIVE_COMMAND}`")
         f64 = {k: np.asarray(a[k], np.float64)
-               for k in ("codes", "part_steps", "part_scale", "cont_w", "cont_b", "cont_steps")}
+               for k in ("codes", "part_steps", "part_scale", "cont_w", "cont_b", "cont_steps", "cont_scale")}
         return cls(codes=f64["codes"], category=np.asarray(a["category"]).astype(str), identity=meta["identity"],
                    config=meta["config"], pairs=[tuple(p) for p in meta["pairs"]], part_steps=f64["part_steps"],
                    part_scale=f64["part_scale"], cont=[tuple(c) for c in meta["cont"]], cont_w=f64["cont_w"], cont_b=f64["cont_b"],
-                   cont_steps=f64["cont_steps"])
+                   cont_steps=f64["cont_steps"], cont_scale=f64["cont_scale"])
 
 
 def rederive_hint(latent_source: str = "pretrained") -> str:
