@@ -33,7 +33,7 @@ projected off the others so that they stay put):
   (46 / 39 mm) and 36 of 40 at 1.5x (79 / 52 mm): legs x1.5.  Tops take x1.75, skirts and dresses x1 (the hem steps
   are not scaled).  ``experiments/edit_eval.py`` measures "looser"/"tighter" with the same `ease_measure`.  A known
   side effect: on *sleeved* jumpsuits the legs' "tighter" step also shortens the sleeves (two bank jumpsuits at
-  1.5x: sleeve reach 0.61 -> 0.41 m and 0.71 -> 0.62 m); trousers keep their hem and stay within a few mm elsewhere.
+  1.5x: sleeve reach 0.61 -> 0.41 m and 0.71 -> 0.62 m); on trousers the hem moves far less than the legs' width.
 * **Part edits** ("add sleeves"/"remove the sleeves", "add a hood"/"remove the hood") from the category pairs that
   differ by one part (`wordrobe_lite.garments.params.part_pairs`): the mean matched-twin difference of the pair the
   garment belongs to (which pair: the nearest bank codes), times a multiple calibrated on decoded bank garments
