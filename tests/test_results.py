@@ -55,8 +55,10 @@ def test_committed_results_build_every_table_of_notebook_05():
     assert {m["loss"] for m in mapping} >= {"L1", "L2", "L1 + cos"}
     assert all(m["MSE (renders)"] < m["constant baseline"] for m in mapping)  # every mapping beats the mean
     t2g = R.text2garment_table(R.read_result("text2garment"))
-    assert {t["mapping"] for t in t2g} == {"weak", "text"}
-    assert all(t["top-1"] > t["chance top-1"] for t in t2g)
+    assert {t["words"] for t in t2g} == {"dev", "heldout"}
+    assert {t["method"] for t in t2g} == {"paper", "nearest", "captions", "default", "chance"}
+    chance = {t["words"]: t["all"] for t in t2g if t["method"] == "chance"}
+    assert all(t["all"] > chance[t["words"]] for t in t2g if t["method"] == "default")
     real = R.real_table(R.read_result("latent_default_real"))
     assert len(real) >= 1 and all(r["CD x1e4"] < r["cylinder CD x1e4"] for r in real)
     abl = R.read_result("latent_ablation")

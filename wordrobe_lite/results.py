@@ -134,19 +134,23 @@ def mapping_table(res: dict) -> list[dict]:
 
 
 def text2garment_table(res: dict) -> list[dict]:
-    """The text -> garment accuracy of the weakly and the text-supervised mapping, with chance levels: category by
-    the nearest training latent ("latent") and by the decoded mesh's geometry ("decoded"), attribute pairs by the
-    decoded geometry."""
+    """Text -> garment on the garment lexicon's words (``experiments/text2garment_eval.py``): per word split and
+    method, the share of prompts whose decoded mesh has the kind, sleeves, hem and hood the words ask for, every
+    attribute at once, and one piece; with the chance of a training garment drawn at random."""
     out = []
-    for sup, r in res["results"].items():
-        cat, att = r["category"], r["attributes"]
-        for how in ("latent", "decoded"):
-            out.append({"mapping": sup, "category by": how, "top-1": round(cat[how]["top1"], 3),
-                        "top-3": round(cat[how]["top3"], 3), "kind top-1": round(cat[how]["kind_top1"], 3),
-                        "chance top-1": round(cat["chance"]["top1"], 3),
-                        "chance top-3": round(cat["chance"]["top3"], 3),
-                        "attribute pairs": round(att["geometry"], 3), "chance pairs": att.get("chance", 0.5),
-                        "prompts": cat.get("n_prompts"), "pairs": att.get("n_pairs")})
+    attrs = ("kind", "sleeve", "hem", "hood", "all")
+    for split in dict.fromkeys(r["split"] for r in res["rows"]):
+        for method in dict.fromkeys(r["method"] for r in res["rows"]):
+            rs = [r for r in res["rows"] if r["split"] == split and r["method"] == method]
+            row = {"words": split, "method": method, "prompts": len(rs)}
+            for a in attrs:
+                v = [bool(r["right"][a]) for r in rs if a in r["right"]]
+                row[a] = round(float(np.mean(v)), 3) if v else None
+            row["one piece"] = round(float(np.mean([r["pieces"] == 1 for r in rs])), 3)
+            out.append(row)
+        ch = res["chance"][split]
+        out.append({"words": split, "method": "chance", "prompts": None,
+                    **{a: round(float(ch[a]), 3) if a in ch else None for a in attrs}, "one piece": None})
     return out
 
 
