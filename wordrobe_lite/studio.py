@@ -14,8 +14,14 @@ Two garments are kept: the **base** (the last Generate, or whatever `Studio.keep
 (on screen).  Every shape control starts from the base, so a slider moved back to 0 gives the base again:
 
 * `Studio.generate`: `wordrobe_lite.generation.generate` (prompt -> ψ -> ``MLP_map`` -> z -> MeshUDF -> texture);
-* `Studio.edit`: WordRobe's CLIP-arithmetic edit (§3.4, `wordrobe_lite.text.edit.edit_latent`): only the ``k``
-  latent dimensions that the feature prompt moves most change, scaled by ``amount``;
+* `Studio.edit`: an edit with words.  A phrase that names one of the eight attribute edits ("longer", "shorter",
+  "looser", "tighter", "add sleeves", "remove the sleeves", "add a hood", "remove the hood" and their wordings,
+  `wordrobe_lite.latent.directions.parse_edit`) steps along that attribute's direction in the latent space,
+  ``amount`` times the fitted step (`Studio.direction_edit_latent`), as ``wordrobe edit`` does; an edit that does
+  not apply to the garment (a hood on trousers) is refused with the reason.  Any other feature prompt uses
+  WordRobe's CLIP arithmetic (§3.4, `wordrobe_lite.text.edit.edit_latent`, `Studio.edit_latent`): only the ``k``
+  latent dimensions that the feature prompt moves most change, scaled by ``amount``.  The report's ``studio``
+  block records the ``method`` ("directions" or "clip");
 * `Studio.interpolate`: the straight line from the base's latent to a second prompt's (`latent.edit.interpolate`);
 * `Studio.move_along`: steps along the top principal directions of the latent space, in standard deviations
   (`principal_directions`: the latent model keeps the mean and covariance of its training garments' codes,
@@ -23,6 +29,11 @@ Two garments are kept: the **base** (the last Generate, or whatever `Studio.keep
   so no code has to be re-encoded);
 * `Studio.retexture`: a new texture prompt on the current geometry, which is not decoded again
   (`wordrobe_lite.texture.pipeline.texture_mesh`, as `generate` calls it);
+* `Studio.drape`: the current garment draped on the body proxy by the cloth simulator (`wordrobe_lite.sim.drape`,
+  Newton's VBD solver, the optional ``[sim]`` extra; `DRAPE_PRESET` settings): the same vertices, faces, UVs and
+  texture at their settled positions, with the drape's p99 penetration and stretch, settling and wall time in the
+  message and the report.  Without the extra it says what to install; ``newton`` and ``warp`` are imported on the
+  first drape only.  The drape is a view of the current garment: the shape controls start from the latent again;
 * `Studio.glb_bytes`: the binary glTF of the current garment (what `Result.write` puts in ``garment.glb``).
 
 A new latent is decoded, cleaned and decimated (`generation.prepare_geometry`) and textured exactly as `generate`
@@ -42,13 +53,17 @@ from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
+import trimesh
 
 from .config import fast_mode
 from .fileio import png_bytes
 from .generation import build_result, generate, load_models, prepare_geometry, slug
+from .latent.directions import load_directions, parse_edit
 from .latent.edit import covariance_eigen, interpolate
 from .prompts import check_prompt
-from .text.edit import edit_latent
+from .sim.drape import INSTALL_HINT, PRESETS, DrapeConfig, DrapeError, draped_mesh, import_newton
+from .sim.drape import drape as drape_garment
+from .text.edit import check_settings, edit_latent
 from .texture.export import glb_bytes as export_glb
 from .texture.project import sample_bilinear
 
@@ -70,6 +85,16 @@ HEIGHT = 420
 VIEWERS = ("k3d", "plotly")
 #: Errors that are the user's input (a prompt, a slider value) rather than a bug: shown as a message.
 USER_ERRORS = (ValueError, FileNotFoundError)
+#: How `Studio.edit` edits: "auto" (directions when the phrase is a direction edit, else CLIP), or one of the two.
+EDIT_METHODS = ("auto", "directions", "clip")
+#: The edit methods as the report names them.
+METHOD_NAMES = {"directions": "latent attribute direction (wordrobe_lite.latent.directions)",
+                "clip": "CLIP arithmetic (WordRobe §3.4)"}
+#: `wordrobe_lite.sim.drape.DrapeConfig` preset of the Drape button: "tiny" (a tenth of a second of cloth, a few
+#: seconds once the kernels are compiled) suits a live demo; "default" lets the garment settle (about 2 s of cloth).
+DRAPE_PRESET = "tiny"
+#: The packages of the ``[sim]`` extra (pyproject.toml), for the install hint outside a checkout.
+SIM_PACKAGES = "newton==1.9.0 warp-lang==1.20.1"
 
 
 @lru_cache(maxsize=2)
@@ -106,6 +131,10 @@ def report_text(report: dict) -> str:
     op = report.get("studio")
     if op:
         rows.append(("operation", op.get("description", op.get("operation"))))
+        if op.get("method"):
+            rows.append(("edit with", METHOD_NAMES.get(op["method"], op["method"])))
+        if op.get("drape"):
+            rows.append(("drape", drape_summary(op["drape"])))
     rows.append(("settings", f"seed {report.get('seed')}, meshing {report.get('resolution')} cells, texture "
                              f"{report.get('texture_resolution')} px, {report.get('backend')} generator"))
     t = report.get("timings", {})
@@ -135,6 +164,15 @@ def report_text(report: dict) -> str:
     return "\n".join(f"{k:<10} {v}" for k, v in rows)
 
 
+def drape_summary(d: dict) -> str:
+    """One line of a drape's numbers (`Studio.drape`'s record): p99 penetration and stretch, settling, wall time."""
+    settled = d.get("settled_at_s")
+    return (f"p99 penetration {1000 * d['p99_depth_m']:.1f} mm, p99 stretch {100 * d['p99_stretch']:.1f} %, "
+            + (f"settled at {settled:.2f} s" if settled is not None else "not settled")
+            + f" ({d['frames']} frames = {d['simulated_s']:.2f} s of cloth, {d['preset']} preset), wall "
+            f"{d['wall_s']:.1f} s ({d['compile_s']:.1f} s compiling), {d['particles']} particles")
+
+
 def glb_link_html(data: bytes, filename: str = "garment.glb") -> str:
     """An HTML link that downloads ``data`` as ``filename`` (a data URI: no server route needed)."""
     uri = "data:model/gltf-binary;base64," + base64.b64encode(bytes(data)).decode("ascii")
@@ -150,6 +188,11 @@ def _shape_of(result) -> tuple:
     t = result.report["timings"]
     return (result.geometry, result.decoded, result.report["mesh"].get("simplify", {}),
             {k: t[k] for k in ("decode", "simplify") if k in t})
+
+
+def _draped(result) -> bool:
+    """Whether ``result`` is a drape (its shape is not its latent's decoding)."""
+    return bool((result.report.get("studio") or {}).get("drape"))
 
 
 def _label(result) -> str:
@@ -169,13 +212,13 @@ class Studio:
 
     Attributes: ``models`` (`generation.Models`), ``base`` and ``current`` (`generation.Result` or None),
     ``message`` (what the last call did, or why it did not), ``ok`` (whether it worked), ``operation`` (the
-    current garment's: "generate", "edit", "interpolate", "directions", "retexture"), ``progress`` (None or a
-    callable ``(label, fraction)`` the app points at its progress bar), ``directions`` / ``sigma`` / ``share``
-    (`principal_directions`)."""
+    current garment's: "generate", "edit", "interpolate", "directions", "retexture", "drape"), ``progress`` (None
+    or a callable ``(label, fraction)`` the app points at its progress bar), ``directions`` / ``sigma`` /
+    ``share`` (`principal_directions`), ``drape_config`` (the `DrapeConfig` of `drape`; `DRAPE_PRESET`)."""
 
     def __init__(self, models=None, resolution: int | None = None, texture_resolution: int | None = None,
                  seed: int = 0, simplify_faces: int | None = SIMPLIFY_FACES, n_directions: int = N_DIRECTIONS,
-                 progress=None):
+                 progress=None, drape_preset: str = DRAPE_PRESET):
         fast = fast_mode()
         self.models = models if models is not None else cached_models()
         self.resolution = int(resolution or (FAST_RESOLUTION if fast else RESOLUTION))
@@ -185,6 +228,10 @@ class Studio:
         self.operation, self.message, self.ok = None, "type a prompt and press Generate", True
         self.texture_prompt = None               # what shape changes are textured with (Generate / Retexture set it)
         self.directions, self.sigma, self.share = principal_directions(self.models.garment.space, n_directions)
+        self.drape_preset = str(drape_preset)
+        self.drape_config = DrapeConfig.preset(self.drape_preset)
+        self._edit_directions = None             # the attribute directions (`attribute_directions`), loaded once
+        self._drape_of = (None, None)            # (garment, its drape): Drape again starts from the garment
         self._latents: dict = {}                 # prompt -> (z, psi)
         self._cache: OrderedDict = OrderedDict()  # (latent, texture prompt, resolutions) -> Result
         self._shapes: dict = {}                  # latent -> (geometry, decoded, simplify info, timings)
@@ -244,7 +291,7 @@ class Studio:
         base = self._need_base()
         texture_prompt = texture_prompt or self.texture_prompt
         key = (np.round(z, 9).tobytes(), texture_prompt, self.resolution, self.texture_resolution)
-        if np.array_equal(z, base.latent):          # e.g. every slider at 0: the base's shape (and texture)
+        if np.array_equal(z, base.latent) and not _draped(base):   # every slider at 0: the base's shape, texture
             self._shapes.setdefault(key[0], _shape_of(base))
             if texture_prompt == base.report["texture_prompt"]:
                 self._cache.setdefault(key, base)
@@ -300,22 +347,63 @@ class Studio:
         return self._run("generate", action)
 
     def edit_latent(self, feature: str, k: int = 7, amount: float = 1.0, w: float = 0.5):
-        """The `wordrobe_lite.text.edit.Edit` of the base garment by ``feature`` (no decoding)."""
+        """The `wordrobe_lite.text.edit.Edit` of the base garment by ``feature`` with WordRobe's CLIP arithmetic
+        (no decoding)."""
         base = self._need_base()
         if base.psi is None:
             raise ValueError("the base garment has no embedding to mix the feature prompt with")
         return edit_latent(self.t2g, base.latent, base.psi, feature, w=w, k=k, amount=amount)
 
-    def edit(self, feature: str, k: int = 7, amount: float = 1.0, w: float = 0.5) -> bool:
-        """Edit the base garment with a feature prompt ("longer", "tighter waist"): only its ``k`` most-moved
-        latent dimensions change, by ``amount`` of the way (`edit_latent`)."""
+    def attribute_directions(self):
+        """The latent attribute directions of the models' latent model (`wordrobe_lite.latent.directions`, the
+        shipped asset), loaded on first use; ValueError (naming the command that re-derives them) when they
+        were fitted on another latent model."""
+        if self._edit_directions is None:
+            self._edit_directions = load_directions(None, self.t2g.latent_id)
+        return self._edit_directions
+
+    def direction_edit_latent(self, phrase: str, amount: float = 1.0):
+        """The `wordrobe_lite.latent.directions.DirectionEdit` of the base garment by a direction phrase
+        ("longer", "add a hood"), ``amount`` times the fitted step (no decoding).  ValueError when the phrase
+        is not a direction edit, or the edit does not apply to the garment (the message says what it reads as
+        and which edits apply)."""
+        return self.attribute_directions().edit(self._need_base().latent, check_prompt(phrase), amount=amount)
+
+    def edit_method(self, feature: str, method: str = "auto") -> str:
+        """"directions" or "clip": how `edit` edits by ``feature`` (``method`` "auto": directions when the phrase
+        is one of the direction edits, `parse_edit`)."""
+        if method not in EDIT_METHODS:
+            raise ValueError(f"unknown edit method {method!r}; choose one of {', '.join(EDIT_METHODS)}")
+        if method != "auto":
+            return method
+        return "directions" if parse_edit(check_prompt(feature)) is not None else "clip"
+
+    def edit(self, feature: str, k: int = 7, amount: float = 1.0, w: float = 0.5, method: str = "auto") -> bool:
+        """Edit the base garment with words.  A direction phrase ("longer", "looser", "add a hood", "remove the
+        sleeves") steps along that attribute's latent direction, ``amount`` times the fitted step
+        (`direction_edit_latent`; ``k`` and ``w`` are not used); any other feature prompt ("tighter waist") uses
+        the CLIP arithmetic: only its ``k`` most-moved latent dimensions change, by ``amount`` of the way
+        (`edit_latent`).  ``method``: "auto", "directions" or "clip" (`edit_method`)."""
         def action():
+            check_settings(w, k, amount, int(self.t2g.space.config.latent_dim))
+            self._need_base()
+            how = self.edit_method(feature, method)
+            if how == "directions":
+                self._step("stepping along the attribute direction", 0.05)
+                e = self.direction_edit_latent(feature, amount)
+                desc = (f"{_label(self.base)} + {e.edit!r} (attribute direction, amount {e.amount:g}; read as a "
+                        f"{e.category.replace('_', ' ')})")
+                studio = {"operation": "edit", "description": desc, **e.record(), "method": "directions"}
+                self._show(self.realise(e.z, self.base.psi, studio), "edit")
+                return (f"edited: {e.edit!r} along its attribute direction (read the garment as a "
+                        f"{e.category.replace('_', ' ')}, stepped {np.linalg.norm(e.step):.2f} in the latent space)")
             self._step("mapping the mixed embedding", 0.05)
             e = self.edit_latent(feature, k, amount, w)
-            desc = f"{_label(self.base)} + {e.feature_prompt!r} (k {e.k}, amount {e.amount:g}, w {e.w:g})"
-            studio = {"operation": "edit", "description": desc, **e.record()}
+            desc = (f"{_label(self.base)} + {e.feature_prompt!r} (CLIP arithmetic, k {e.k}, amount {e.amount:g}, "
+                    f"w {e.w:g})")
+            studio = {"operation": "edit", "description": desc, "method": "clip", **e.record()}
             self._show(self.realise(e.z, e.psi_edit, studio), "edit")
-            return f"edited: {e.feature_prompt!r} changed dimensions {[int(d) for d in e.dims]}"
+            return f"edited: {e.feature_prompt!r} (CLIP arithmetic) changed dimensions {[int(d) for d in e.dims]}"
 
         return self._run("edit", action)
 
@@ -384,6 +472,50 @@ class Studio:
 
         return self._run("retexture", action)
 
+    def drape(self, config: DrapeConfig | None = None) -> bool:
+        """Drape the current garment on the body proxy (`wordrobe_lite.sim.drape.drape`, ``config`` or
+        `drape_config`) and show it settled: the same vertices, faces, UVs and texture at the draped positions.
+        The message and the report give the p99 penetration and stretch, when it settled and the wall time.
+        Pressing Drape on a draped garment drapes its garment again (not the draped cloth).  Without the
+        ``[sim]`` extra the message says what to install."""
+        def action():
+            cur = self.current
+            if cur is None:
+                raise ValueError("no garment yet: type a prompt and press Generate first")
+            source = self._drape_of[0] if cur is self._drape_of[1] else cur
+            try:
+                import_newton()               # newton and warp are imported here, on the first drape only
+            except DrapeError:
+                raise ValueError(f"draping needs the Newton cloth simulator, an optional extra: {INSTALL_HINT} in "
+                                 f"a checkout, or pip install {SIM_PACKAGES}; the rest of the studio works without "
+                                 "it") from None
+            cfg = config if config is not None else self.drape_config
+            preset = next((p for p in PRESETS if DrapeConfig.preset(p) == cfg), "custom")
+            self._step("draping on the body proxy (the first drape compiles the simulator, about 2 min)", 0.05)
+            res = drape_garment(source.mesh, cfg, progress=lambda i, n: self._step(f"draping: frame {i}/{n}",
+                                                                                    0.05 + 0.9 * i / n))
+            m, info = res.metrics, res.info
+            record = {"preset": preset, "p99_depth_m": float(m["penetration"]["p99_depth"]),
+                      "p99_stretch": float(m["stretch"]["p99"]), "settled_at_s": m["settled_at_s"],
+                      "frames": int(info["frames"]), "simulated_s": float(info["simulated_s"]),
+                      "wall_s": float(info["wall_s"]), "compile_s": float(info["compile_s"]),
+                      "particles": int(info["particles"]), "lost_vertices": int(m["lost_vertices"]),
+                      "engine": f"newton {info['newton']}, warp {info['warp']}, {info['solver']}"}
+            before = source.report.get("studio") or {}
+            desc = f"{before.get('description', source.title)} | draped ({preset})"
+            studio = {**before, "operation": "drape", "description": desc, "drape": record}
+            timings = {k: v for k, v in source.report["timings"].items() if k != "total"}
+            timings["drape"] = round(record["wall_s"], 4)
+            timings["total"] = round(sum(timings.values()), 4)
+            geometry = trimesh.Trimesh(res.welded_vertices, res.welded_faces, process=False)
+            report = {**source.report, "title": desc, "studio": studio, "timings": timings}
+            draped = replace(source, mesh=draped_mesh(source.mesh, res), geometry=geometry, report=report, _views={})
+            self._drape_of = (source, draped)
+            self._show(draped, "drape")
+            return f"draped: {drape_summary(record)}"
+
+        return self._run("drape", action)
+
     def use(self, result) -> None:
         """Make ``result`` (a `generation.Result`, e.g. made by `generation.generate` elsewhere) the base and the
         current garment; later shape changes are textured with its texture prompt."""
@@ -419,7 +551,8 @@ class Studio:
     def glb_filename(self) -> str:
         """A file name for the download link, from the current garment's prompt."""
         cur = self.current
-        return f"{slug(cur.report.get('prompt') or cur.title) if cur is not None else 'garment'}.glb"
+        name = slug(cur.report.get('prompt') or cur.title) if cur is not None else "garment"
+        return f"{name}-draped.glb" if cur is not None and _draped(cur) else f"{name}.glb"
 
 
 # ------------------------------------------------------------------------------------------------------ viewers
@@ -529,11 +662,18 @@ class StudioApp:
         self.generate_button = W.Button(description="Generate", button_style="primary", icon="magic")
         self.keep_button = W.Button(description="Keep as base", tooltip="the shape controls start from this garment")
         self.reset_button = W.Button(description="Reset", tooltip="show the base garment again")
+        self.drape_button = W.Button(description="Drape", icon="tshirt",
+                                     tooltip="let the garment fall onto the body with the cloth simulator "
+                                             "(optional [sim] extra)")
         self.progress = W.IntProgress(value=0, min=0, max=100, layout=W.Layout(width="160px"))
         self.status = W.HTML()
 
-        self.feature = W.Text(placeholder='e.g. "longer", "tighter waist"', description="edit", style=style,
-                              layout=W.Layout(width="370px"))
+        self.feature = W.Text(placeholder='e.g. "longer", "add a hood", "tighter waist"', description="edit",
+                              style=style, layout=W.Layout(width="370px"))
+        self.method = W.ToggleButtons(options=list(EDIT_METHODS), value="auto", description="method", style=style,
+                                      tooltips=["directions for longer / shorter / looser / tighter / sleeves / "
+                                                "hood, CLIP arithmetic otherwise", "latent attribute directions",
+                                                "CLIP arithmetic (k dims, w)"])
         self.k = W.IntSlider(value=7, min=1, max=int(studio.t2g.space.config.latent_dim), description="k dims",
                              continuous_update=False, style=style, layout=wide)
         self.amount = W.FloatSlider(value=1.0, min=-1.0, max=2.0, step=0.1, description="amount",
@@ -567,18 +707,20 @@ class StudioApp:
                         (self.status, "studio-status"), (self.report, "studio-report"),
                         (self.viewer_box, "studio-viewer"), (self.feature, "studio-feature"),
                         (self.texture_prompt, "studio-texture"), (self.viewer_choice, "studio-viewer-choice"),
-                        (self.download, "studio-download")):
+                        (self.download, "studio-download"), (self.drape_button, "studio-drape"),
+                        (self.method, "studio-edit-method")):
             w_.add_class(cls)
-        self.controls = [self.prompt, self.generate_button, self.keep_button, self.reset_button, self.feature,
-                         self.k, self.amount, self.w, self.edit_button, self.prompt_b, self.alpha, *self.pcs,
+        self.controls = [self.prompt, self.generate_button, self.keep_button, self.reset_button, self.drape_button,
+                         self.feature, self.method, self.k, self.amount, self.w, self.edit_button, self.prompt_b,
+                         self.alpha, *self.pcs,
                          self.texture_prompt, self.retexture_button, self.viewer_choice]
 
         def section(title, *children):
             return W.VBox([W.HTML(f"<b>{title}</b>"), *children], layout=W.Layout(margin="0 0 4px 0"))
 
         right = W.VBox([
-            section("Edit with words (CLIP arithmetic, WordRobe §3.4)", W.HBox([self.feature, self.edit_button]),
-                    self.k, self.amount, self.w),
+            section("Edit with words (attribute directions; other phrases: CLIP arithmetic, WordRobe §3.4)",
+                    W.HBox([self.feature, self.edit_button]), self.method, self.amount, self.k, self.w),
             section("Interpolate towards a second prompt (latent straight line)", self.prompt_b, self.alpha),
             section("Principal directions of the training codes (standard deviations)", *self.pcs),
             section("Texture only (the geometry is kept)", W.HBox([self.texture_prompt, self.retexture_button])),
@@ -586,7 +728,7 @@ class StudioApp:
         left = W.VBox([self.viewer_box, W.HBox([self.viewer_choice, self.download],
                                                layout=W.Layout(align_items="center")), self.report])
         self.widget = W.VBox([
-            W.HBox([self.prompt, self.generate_button, self.keep_button, self.reset_button]),
+            W.HBox([self.prompt, self.generate_button, self.keep_button, self.reset_button, self.drape_button]),
             W.HBox([self.progress, self.status], layout=W.Layout(align_items="center")),
             W.HBox([left, right]),
         ])
@@ -596,8 +738,9 @@ class StudioApp:
         self.generate_button.on_click(lambda _: self.run(lambda: studio.generate(self.prompt.value), reset=True))
         self.keep_button.on_click(lambda _: self.run(studio.keep, reset=True))
         self.reset_button.on_click(lambda _: self.run(studio.show_base, reset=True))
+        self.drape_button.on_click(lambda _: self.run(studio.drape))
         self.edit_button.on_click(lambda _: self.run(self._edit))
-        for s in (self.k, self.amount, self.w):
+        for s in (self.k, self.amount, self.w, self.method):
             s.observe(self._on_edit_slider, names="value")
         self.alpha.observe(lambda _: self.run(self._interpolate), names="value")
         self.prompt_b.observe(lambda _: self.run(self._interpolate), names="value")   # on Enter
@@ -609,7 +752,7 @@ class StudioApp:
 
     # -- wiring -----------------------------------------------------------------------------------------------
     def _edit(self) -> bool:
-        return self.studio.edit(self.feature.value, self.k.value, self.amount.value, self.w.value)
+        return self.studio.edit(self.feature.value, self.k.value, self.amount.value, self.w.value, self.method.value)
 
     def _on_edit_slider(self, _change) -> None:
         if self.studio.operation == "edit":        # the sliders re-run an edit on screen; else they wait
