@@ -25,7 +25,7 @@ from wordrobe_lite.latent import compose as C
 torch.set_num_threads(1)
 
 RES = 64                       # voxel 3 cm: the real-model tests stay within seconds
-TOP, BOTTOM = "a short-sleeved t-shirt", "a knee-length skirt"
+TOP, BOTTOM = "a short-sleeved longline t-shirt", "a knee-length skirt"
 
 
 # ------------------------------------------------------------------------------------------------- helpers

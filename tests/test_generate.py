@@ -317,6 +317,6 @@ def test_everyday_words_come_back_as_their_garment_and_odd_words_are_warned_abou
     assert shape_attributes(res.decoded)["kind"] == "trousers"
     paper = G.generate("a pair of jeans", resolution=64, models=models, texture_resolution=TEX, prior="none")
     assert paper.report["prior"]["garments"] == [] and not np.allclose(paper.latent, res.latent)
-    assert run(["generate", "a red bikini", "--out", str(tmp_path / "b"), *FAST]) == 0
+    assert run(["a red bikini", "--out", str(tmp_path / "b"), *FAST]) == 0
     assert "'bikini' is not a garment this model can make" in capsys.readouterr().out
     assert "the nearest is a crop top" in json.loads((tmp_path / "b" / "report.json").read_text())["warnings"][0]
