@@ -124,7 +124,7 @@ def write_results(args, argv, config, rows, refused, t_all) -> None:
            "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, shared", "rows": rows,
            "refused": refused, "goals_met": summary(rows), "total_s": round(time.perf_counter() - t_all, 1)}
     write_json(f"{args.results}.json", doc)
-    md = [f"# Draping generated garments on the body proxy\n",
+    md = ["# Draping generated garments on the body proxy\n",
           f"`{command}` (Newton {doc['engine']['newton']}, warp {doc['engine']['warp']}, {doc['engine']['solver']}; "
           f"{len(rows)} garments draped, {len(refused)} refused). Wall s excludes the one-off kernel compile. "
           f"Goals: nothing lost, p99 depth < 5 mm, rest median < 10 mm where the cloth touches (within "
