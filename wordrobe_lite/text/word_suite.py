@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..garments import lexicon
+from ..garments.captions import article
 from ..garments.lexicon import attributes, expected, word, words
 
 SCORED = ("kind", "sleeve", "hem", "hood")
@@ -40,17 +40,11 @@ class Prompt:
 
 
 def phrase(noun: str, modifiers=()) -> str:
-    """"a/an [modifiers] noun [with ...]" with "a pair of" for plural nouns; modifiers that are phrases ("with a
-    hood") go after the noun."""
+    """"a/an [modifiers] noun [with ...]", "a pair of ..." for plural nouns (`garments.captions.article`);
+    modifiers that are phrases ("with a hood") go after the noun."""
     pre = [m for m in modifiers if not m.startswith(("with ", "without "))]
     post = [m for m in modifiers if m.startswith(("with ", "without "))]
-    body = " ".join([*pre, noun])
-    if word(noun).plural:
-        text = "a pair of " + body
-    else:
-        vowel = body[:1] in "aeiou" and not body.startswith(("one", "uni", "eu"))
-        text = ("an " if vowel else "a ") + body
-    return " ".join([text, *post])
+    return " ".join([article(" ".join([*pre, noun])), *post])
 
 
 def _scored(exp: dict) -> dict:
@@ -125,16 +119,4 @@ def bank_attributes(bank) -> list[dict]:
     return [attributes(bank.category_of(i), bank.params[i]) for i in range(len(bank))]
 
 
-def summary(rows: list[dict]) -> dict:
-    """attribute -> (right, asked) over scored rows (``row["right"]``), and per group."""
-    out: dict = {}
-    for r in rows:
-        for k, v in r["right"].items():
-            for key in (k, f"{r['group']}:{k}"):
-                a, n = out.get(key, (0, 0))
-                out[key] = (a + int(v), n + 1)
-    return out
-
-
-__all__ = ["SCORED", "Prompt", "bank_attributes", "chance", "lexicon", "lexicon_prompts", "phrase", "score",
-           "summary"]
+__all__ = ["SCORED", "Prompt", "bank_attributes", "chance", "lexicon_prompts", "phrase", "score"]
