@@ -155,7 +155,7 @@ def _join(items: list[str]) -> str:
 PLURALS = lexicon.plural_nouns()
 
 
-def article(phrase: str) -> str:
+def with_article(phrase: str) -> str:
     """'a'/'an' + phrase, or a pair of ... for plural garments (pants, jeans, dungarees)."""
     head = phrase.split(" with")[0]
     if any(head == p or head.endswith(" " + p) for p in PLURALS):
@@ -175,7 +175,7 @@ def _compose(noun: str, adjs: list[str], withs: list[str], article: bool = True,
     withs = [w for w in withs if _stem(w.split(" ")[-1]) not in noun_words]
     text = " ".join(adjs + [noun])
     if article:
-        text = article(text)
+        text = with_article(text)
     if withs:
         text += " with " + _join(withs)
     if tail and tail not in text:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..garments.captions import article
+from ..garments.captions import with_article
 from ..garments.lexicon import attributes, expected, word, words
 
 SCORED = ("kind", "sleeve", "hem", "hood")
@@ -40,11 +40,11 @@ class Prompt:
 
 
 def phrase(noun: str, modifiers=()) -> str:
-    """"a/an [modifiers] noun [with ...]", "a pair of ..." for plural nouns (`garments.captions.article`);
+    """"a/an [modifiers] noun [with ...]", "a pair of ..." for plural nouns (`garments.captions.with_article`);
     modifiers that are phrases ("with a hood") go after the noun."""
     pre = [m for m in modifiers if not m.startswith(("with ", "without "))]
     post = [m for m in modifiers if m.startswith(("with ", "without "))]
-    return " ".join([article(" ".join([*pre, noun])), *post])
+    return " ".join([with_article(" ".join([*pre, noun])), *post])
 
 
 def _scored(exp: dict) -> dict:
