@@ -583,7 +583,8 @@ def splits() -> dict:
 
 def leaks(caption: str) -> list[str]:
     """The held-out and dev words in a caption (empty for every caption `garments.captions` writes)."""
-    return [t for t, sp in splits().items() if sp != "train" and contains(caption, t)]
+    text = f" {normalize(caption)} "
+    return [t for t, sp in splits().items() if sp != "train" and f" {normalize(t)} " in text]
 
 
 # ----------------------------------------------------------------------------------------------------- lookup

@@ -78,9 +78,9 @@ class Mapping:
         ``mode`` overrides the mapping's own: "retrieval", "nearest" or "none", the paper's MLP_map alone); the
         ``prompt`` itself lets the retrieval use the lexicon's known words."""
         cfg = self._mode(mode)
-        z = self(psi)
-        if cfg.mode == "retrieval":
+        if cfg.mode == "retrieval":                     # words against captions: MLP_map is not needed
             return retrieve(self.bank, psi, cfg, prompt)
+        z = self(psi)
         if cfg.mode == "nearest":
             return nearest(self.bank, z, cfg)
         return Retrieval(np.asarray(z, np.float64), np.zeros(0, np.int64), np.zeros(0), "none")

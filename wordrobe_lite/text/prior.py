@@ -126,6 +126,15 @@ class Bank:
         return str(self.categories[int(self.category[int(i)])])
 
     @cached_property
+    def spacing(self) -> float:
+        """The median distance from a training code to its nearest other one (the scale of `manifold_distance`)."""
+        phi = self.phi.astype(np.float64)
+        sq = (phi ** 2).sum(1)
+        dd = np.sqrt(np.maximum(sq[:, None] + sq[None] - 2 * phi @ phi.T, 0.0))
+        np.fill_diagonal(dd, np.inf)
+        return float(np.median(dd.min(1)))
+
+    @cached_property
     def attributes(self) -> list[dict]:
         """`lexicon.attributes` of every garment (what the lexicon's words are checked against)."""
         return [lex.attributes(self.category_of(i), self.params[i]) for i in range(len(self))]
@@ -166,7 +175,7 @@ def fitted_bank(pairs, refs: dict, space, steps: int = BANK_FIT_STEPS, per_categ
 def lexicon_mask(bank: Bank, prompt: str) -> tuple[np.ndarray, list[str]]:
     """(G,) the garments that fit the most of the lexicon words in ``prompt`` (nouns count double), and those
     words; all garments when the prompt holds none (or the bank has no design parameters)."""
-    found = [t for t in lex.find_words(prompt)]
+    found = lex.find_words(prompt)
     if not found or len(bank.params) != len(bank):
         return np.ones(len(bank), bool), []
     cats = [bank.category_of(i) for i in range(len(bank))]
@@ -234,10 +243,6 @@ def manifold_distance(bank: Bank, z) -> dict:
     """How far ``z`` lies from the training codes: its distance to the nearest one, and that distance over the
     median nearest-neighbour distance among the training codes themselves (1 = as close as garments are to each
     other)."""
-    phi = bank.phi.astype(np.float64)
-    d = np.sqrt(((phi - np.asarray(z, np.float64).reshape(-1)) ** 2).sum(1))
-    sq = (phi ** 2).sum(1)
-    dd = np.sqrt(np.maximum(sq[:, None] + sq[None] - 2 * phi @ phi.T, 0.0))
-    np.fill_diagonal(dd, np.inf)
-    typical = float(np.median(dd.min(1)))
-    return {"nearest": float(d.min()), "ratio": float(d.min() / max(typical, 1e-12)), "nearest_id": str(bank.ids[int(d.argmin())])}
+    d = np.sqrt(((bank.phi.astype(np.float64) - np.asarray(z, np.float64).reshape(-1)) ** 2).sum(1))
+    return {"nearest": float(d.min()), "ratio": float(d.min() / max(bank.spacing, 1e-12)),
+            "nearest_id": str(bank.ids[int(d.argmin())])}
