@@ -13,12 +13,14 @@ the few unseen texels inpainted over the surface).  Steps:
 2. **map**: ``MLP_map`` -> latent ``z``;
 3. **decode**: MeshUDF extraction of the decoded UDF at ``resolution`` cells (`Text2Garment.decode`);
 4. **simplify**: MeshUDF meshes are over-tessellated (one vertex per crossed grid edge, about 1.5 cm apart at
-   128 cells, on smooth cloth), so the mesh is cleaned (components under `MIN_COMPONENT_SHARE` of the area, the
-   small floating sheets MeshUDF leaves, are dropped) and quadric-decimated (Garland & Heckbert 1997, through
+   128 cells, on smooth cloth), so the mesh is finished (`meshing.cleanup.finish_garment`: components under
+   `MIN_COMPONENT_SHARE` of the area, the small floating sheets MeshUDF leaves, are dropped, pinholes under
+   `HOLE_MAX_M` closed), quadric-decimated (Garland & Heckbert 1997, through
    ``fast_simplification``) towards `SIMPLIFY_FACES` faces with its open boundaries (neck, sleeves, hem)
    kept vertex for vertex (so a dense boundary may stop it short of the target); on five garments of the shipped
    model (8-16k faces at 128 cells, to 6000) the surface moved by 0.03-0.12 mm on average, 0.2-1.0 mm at the
-   99th percentile (the grid's voxel is about 15 mm);
+   99th percentile (the grid's voxel is about 15 mm); the decimated surface is then faired
+   (`meshing.cleanup.fair_surface`), which removes the network's centimetre-scale bumps;
 5. **texture**: `wordrobe_lite.texture.pipeline.texture_mesh` (composite method) of the texture prompt at
    `TEXTURE_RESOLUTION` texels (a generated garment at 128 cells has no detail finer than a 512^2 atlas holds:
    about 3 mm per texel); its stages are timed as atlas, texels, render, generate, project, inpaint, metrics;
@@ -58,9 +60,10 @@ from tqdm.auto import tqdm
 from . import __version__, fileio
 from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
-from .geometry.mesh import clean, compact, face_areas
+from .geometry.mesh import clean, compact
 from .garments.lexicon import prompt_warnings
-from .geometry.topology import boundary_loops, face_components, fill_small_holes, n_components
+from .geometry.topology import boundary_loops, n_components
+from .meshing.cleanup import HOLE_MAX_M, MIN_COMPONENT_SHARE, fair_surface, finish_garment
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
 from .text.embedders.images import load_image, square_resize, to_rgb
@@ -75,11 +78,6 @@ SIMPLIFY_FACES = 6000
 #: How the projection charts of generated garments are packed (`texture.uv.projection_atlas`): xatlas' packer
 #: fills 0.43-0.59 of a 512^2 square on the shipped model's garments, the shelves 0.30-0.51.
 PACK = "xatlas"
-#: Connected components with less than this share of the surface area are dropped (MeshUDF specks).
-MIN_COMPONENT_SHARE = 0.005
-#: Boundary loops shorter than this (metres) are pinholes of the decoded UDF and are closed (`prepare_geometry`):
-#: the shortest real opening of the procedural training garments (a jumpsuit's sleeve end) is 0.35 m.
-HOLE_MAX_M = 0.3
 #: Meshing resolutions accepted (cells along the cube side); above 512 a decode takes many minutes on a CPU.
 RESOLUTION_RANGE = (8, 512)
 #: Preview views: (label, azimuth degrees, elevation degrees); azimuth 0 is the front, 90 the garment's left.
@@ -220,27 +218,19 @@ def check_request(prompt=None, geometry_prompt=None, texture_prompt=None, sketch
 
 # ------------------------------------------------------------------------------------------------------ geometry
 def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: float = MIN_COMPONENT_SHARE):
-    """The decoded mesh cleaned for texturing: vertices merged, degenerate faces and components under
-    ``min_share`` of the area dropped, pinholes (boundary loops under `HOLE_MAX_M`) closed, quadric-decimated
-    towards ``max_faces`` faces (None: not decimated) with every boundary vertex kept (module docstring, step 4).  Returns ``(mesh, info)``."""
-    m = clean(mesh, height=1e-10)
+    """The decoded mesh cleaned for texturing (`meshing.cleanup.finish_garment`: vertices merged, degenerate faces
+    and components under ``min_share`` of the area dropped, pinholes under `HOLE_MAX_M` closed), quadric-decimated
+    towards ``max_faces`` faces (None: not decimated) with every boundary vertex kept (module docstring, step 4),
+    then faired (`meshing.cleanup.fair_surface`; after the decimation, which leaves slivers and tiny holes in a
+    faired mesh).  Returns ``(mesh, info)``."""
+    m, info = finish_garment(mesh, HOLE_MAX_M, min_share, fair_iterations=0)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
-    info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
-    comp = face_components(f, "vertex", len(v))
-    area = np.bincount(comp, face_areas(v, f))
-    keep = area >= float(min_share) * area.sum()
-    keep[np.argmax(area)] = True
-    info["components_dropped"] = int((~keep).sum())
-    info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
-    if not keep.all():
-        v, f = compact(v, f[keep[comp]])
-    v, f, info["holes_filled"] = fill_small_holes(v, f, HOLE_MAX_M)
     if max_faces is not None and len(f) > int(max_faces):
         # Garland-Heckbert quadric collapses; preserve_border keeps the open garment boundaries untouched
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
                                             preserve_border=True)
         v, f = compact(np.asarray(v, np.float64), np.asarray(f, np.int64))
-    out = clean(trimesh.Trimesh(v, f, process=False), height=1e-10)
+    out = fair_surface(clean(trimesh.Trimesh(v, f, process=False), height=1e-10))
     info["faces"] = int(len(out.faces))
     return out, info
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from ..config import FRAME_PRESETS, POSE_MODES
 from ..fileio import write_npz, write_obj
@@ -14,6 +15,7 @@ from ..garments.io import from_canonical, prepare_mesh
 from ..latent.edit import interpolation_path
 from ..latent.fit import FIT_STEPS, fit_and_decode, fit_code
 from ..latent.space import LatentSpace
+from ..meshing.cleanup import finish_garment, reconstruction_max_hole
 from ..viz.render import gallery
 
 
@@ -58,6 +60,13 @@ def add_parser(subparsers) -> None:
     common(r, "OBJ file to write")
     mesh_options(r)
     refine_option(r)
+    r.add_argument("--raw", action="store_true",
+                   help="write the decoded mesh as MeshUDF gives it: no pinholes closed, no specks dropped, not "
+                        "faired (meshing.cleanup.finish_garment)")
+    r.add_argument("--align", choices=("similarity", "none"), default="similarity",
+                   help="similarity (default): the fit also finds one scale and a shift that carry the garment onto "
+                        "the model's body (a garment made for another body or placed a few cm off), and the "
+                        "reconstruction is carried back; none: the garment is taken where --frame puts it")
     r.set_defaults(func=_reconstruct)
 
     s = subparsers.add_parser("sample", help="decode new garments sampled from the latent space",
@@ -133,9 +142,9 @@ def _code(space, mesh, args, name: str = ""):
         raise ValueError(f"--refine takes a number of steps >= 0, got {args.refine}")
     if not args.refine:
         return space.encode(mesh, seed=args.seed)
-    z, _, check = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
-    _print_check(check, name)
-    return z
+    res = fit_code(space, mesh, steps=args.refine, seed=args.seed, level=args.level, progress=True)
+    _print_check(res.check, name)
+    return res.code
 
 
 def _print_check(check, name: str = "", start: str = "encoder's"):
@@ -153,15 +162,25 @@ def _reconstruct(args) -> int:
     space = _space(args)
     if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
         fitted = fit_and_decode(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
-                                level=args.level, progress=True)
+                                level=args.level, progress=True, align=args.align == "similarity")
         for k, r in enumerate(fitted.rounds):
             _print_check(r["check"], start="encoder's" if k == 0 else "previous")
             if k or r["parts"] > fitted.want:
                 print(f"fit round {k + 1}: the decoded mesh has {r['parts']} piece(s), the input {fitted.want}"
                       + ("" if r["kept"] else "; not taken"))
         rec = _nonempty(fitted.mesh, out, args)
+        if not fitted.align.is_identity():
+            a = fitted.align.record()
+            print(f"aligned to the model's body: scale {a['scale']:.3f}, shift "
+                  f"({', '.join(f'{100 * x:+.1f}' for x in a['shift_m'])}) cm (--align none keeps the garment as "
+                  "placed)")
+            rec = trimesh.Trimesh(fitted.align.to_input(rec.vertices), rec.faces, process=False)
     else:
         rec = _decode(space, _code(space, mesh, args), out, args)
+    if not args.raw:  # specks dropped, pinholes closed (never one as long as the input's shortest opening), faired
+        rec, info = finish_garment(rec, max_hole=reconstruction_max_hole(mesh))
+        if info["holes_filled"]:
+            print(f"closed {info['holes_filled']} pinhole(s) of the decoded surface (--raw keeps them)")
     # written in the input's own frame and units, so that it overlays the input mesh
     back = rec.copy()
     back.vertices = from_canonical(rec.vertices, report)

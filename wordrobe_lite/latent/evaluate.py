@@ -108,7 +108,8 @@ def reconstruction_errors(space, mesh, resolution: int = 128, seed: int = 0, n_s
             row["p2s"] = float(np.mean(unsigned_distance(gt_n, pts)[0]))
         return row, pts, z
     if refine:
-        z, rec, _, _ = fit_and_decode(space, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level)
+        fitted = fit_and_decode(space, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level)
+        z, rec = fitted.code, fitted.mesh
     else:
         z = space.encode(mesh, seed=seed)
         rec = space.decode(z, resolution=resolution, level=level)

@@ -9,6 +9,12 @@ infers codes, and how DrapeNet (De Luigi et al., CVPR 2023) fits its latent spac
 tables use the encoder alone, so the evaluation reports both (``wordrobe evaluate latent --refine``).  A lower
 loss at the fit's queries is not always a closer surface, so the fit ends with a surface check (`surface_check`)
 and returns the encoder's code where the fitted one decodes farther from the garment.
+
+A garment a user brings was not made on our body: MakeHuman's clothes are dressed on a body about 10 % smaller
+than the canonical one, and a bounding-box placement leaves collars and waists centimetres off.  With ``align``
+the fit also finds a similarity (one scale, a shift) that carries the garment into the model's frame, optimised
+with the code through the same loss (the registration step of model-based fitting, as in DeepSDF's and
+DrapeNet's inference, here with an explicit pose); the decoded garment is carried back by its inverse.
 """
 from __future__ import annotations
 
@@ -16,9 +22,11 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
+import trimesh
 from tqdm.auto import tqdm
 
 from ..data.udf import UDF_CLIP, sample_udf
+from ..geometry.frame import NET_SCALE, from_network, to_network
 from ..geometry.mesh import sample_surface, to_network_mesh
 from ..geometry.metrics import chamfer_points
 from ..geometry.topology import major_parts
@@ -62,26 +70,61 @@ FIT_CHECK_POINTS = 10_000
 #: steps join it (one piece, 3.7e-4) (results/latent_diagnosis.md, "How much does fitting the code add").  The projected-point check above
 #: cannot see pieces: only a mesh has them.
 FIT_PIECE_ROUNDS = 2
+#: ``align``: Adam's peak rate for the similarity's log-scale and shift (network units), and the weight of the
+#: squared penalty that keeps them near the identity.  On the six real garments of ``../shared/real_garments``
+#: (the tuning set; the held-out real set was not used) one scale beat a scale per axis (mean CD 16.5 against
+#: 17.2 mm; 23.4 mm without alignment).
+FIT_ALIGN_LR = 0.01
+FIT_ALIGN_PRIOR = 1.0
+
+
+class Similarity(NamedTuple):
+    """``p_model = scale * p_input + shift`` in network units (`geometry.frame.to_network`): how a fit with
+    ``align`` carries an input garment into the model's frame.  `to_model` / `to_input` map canonical metres."""
+
+    scale: float = 1.0
+    shift: tuple = (0.0, 0.0, 0.0)
+
+    def to_model(self, points_m) -> np.ndarray:
+        return from_network(float(self.scale) * to_network(points_m) + np.asarray(self.shift, np.float64))
+
+    def to_input(self, points_m) -> np.ndarray:
+        return from_network((to_network(points_m) - np.asarray(self.shift, np.float64)) / float(self.scale))
+
+    def is_identity(self) -> bool:
+        return float(self.scale) == 1.0 and not np.any(np.asarray(self.shift))
+
+    def record(self) -> dict:
+        """The similarity for a report: scale and shift in metres."""
+        return {"scale": round(float(self.scale), 4),
+                "shift_m": [round(float(x) / NET_SCALE, 4) for x in np.asarray(self.shift, np.float64)]}
+
+
+IDENTITY = Similarity()
 
 
 class FitResult(NamedTuple):
-    """What `fit_code` returns: the code, the loss per step, and the surface check ``{"start", "fitted"}`` (chamfer
-    of each code's decoded surface to the garment, network units squared) with ``"kept"`` naming the code returned."""
+    """What `fit_code` returns: the code, the loss per step, the surface check ``{"start", "fitted"}`` (chamfer
+    of each code's decoded surface to the garment, network units squared) with ``"kept"`` naming the code returned,
+    and the `Similarity` into the model's frame (the identity unless ``align``)."""
 
     code: np.ndarray
     losses: list
     check: dict
+    align: Similarity = IDENTITY
 
 
 class FittedMesh(NamedTuple):
-    """What `fit_and_decode` returns: the code, its decoded mesh (canonical metres), and one record per fit round
-    ``{"steps", "parts", "check", "kept"}`` (``parts``: the decoded mesh's pieces of over 1 % of its area; ``kept``:
-    whether that round's code was taken), plus the input's pieces ``want``."""
+    """What `fit_and_decode` returns: the code, its decoded mesh (canonical metres, the model's frame), one record
+    per fit round ``{"steps", "parts", "check", "kept"}`` (``parts``: the decoded mesh's pieces of over 1 % of its
+    area; ``kept``: whether that round's code was taken), the input's pieces ``want``, and the `Similarity` from
+    the input into the model's frame (``align.to_input(mesh.vertices)`` overlays the input)."""
 
     code: np.ndarray
     mesh: object
     rounds: list
     want: int
+    align: Similarity = IDENTITY
 
 
 def prior_precision(cov, floor: float = 0.01) -> np.ndarray:
@@ -130,22 +173,27 @@ def projected_points(space, z, n: int = 5_000, seed: int = 0, level: str | None 
     return p.cpu().numpy().astype(np.float64)
 
 
-def surface_check(space, z, target_points: np.ndarray, level: str | None = None, seed: int = 0) -> float:
-    """Chamfer distance (squared, network units) between code ``z``'s decoded zero level set, as projected points,
-    and ``target_points`` ``(n, 3)``; infinite when the code decodes no surface."""
+def surface_check(space, z, target_points: np.ndarray, level: str | None = None, seed: int = 0,
+                  align: Similarity = IDENTITY) -> float:
+    """Chamfer distance (squared, network units) between code ``z``'s decoded zero level set, as projected points
+    carried back into the input's frame by ``align``, and ``target_points`` ``(n, 3)`` (the input's, network
+    units); infinite when the code decodes no surface."""
     pts = projected_points(space, z, n=len(target_points), seed=seed, level=level)
+    pts = (pts - np.asarray(align.shift, np.float64)) / float(align.scale)
     return chamfer_points(pts, target_points) if len(pts) else float("inf")
 
 
 def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, batch: int = FIT_BATCH,
              prior: float = FIT_PRIOR, seed: int = 0, level: str | None = None, progress: bool = False,
-             guard: bool = True) -> FitResult:
+             guard: bool = True, align: bool = False) -> FitResult:
     """The code ``(L,)`` whose decoded UDF best fits ``mesh`` (canonical metres), the loss per step, the check.
 
     ``z0`` is the starting code (default: ``space.encode(mesh, seed)``); ``steps=0`` returns it unchanged.
     ``guard``: return the fitted code only if its decoded surface is closer to ``mesh`` than the starting code's
     (`surface_check`, ``FIT_CHECK_POINTS`` points), else the starting code: a fit is then never worse than no fit
-    by that measure.  Deterministic for a given ``seed``.  The model's weights are untouched.
+    by that measure.  ``align``: fit a `Similarity` into the model's frame with the code (module docstring); the
+    check then compares each candidate in the input's frame.  Deterministic for a given ``seed``.  The model's
+    weights are untouched.
     """
     if int(steps) < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
@@ -167,7 +215,12 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
     mean = torch.as_tensor(space.latent_mean, dtype=torch.float32, device=dev)
     precision = torch.as_tensor(prior_precision(space.latent_cov), dtype=torch.float32, device=dev)
     z = torch.as_tensor(z_start, dtype=torch.float32, device=dev).reshape(1, -1).clone().requires_grad_(True)
-    opt = torch.optim.Adam([z], lr=float(lr))
+    log_s = torch.zeros(1, device=dev, requires_grad=bool(align))
+    shift = torch.zeros(3, device=dev, requires_grad=bool(align))
+    groups = [{"params": [z], "peak": float(lr)}]
+    if align:
+        groups.append({"params": [log_s, shift], "peak": FIT_ALIGN_LR})
+    opt = torch.optim.Adam(groups, lr=float(lr))
     gen = torch.Generator(device="cpu").manual_seed(int(seed))
     dim, history = z.shape[1], []
     bar = None
@@ -180,18 +233,26 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
         for p in frozen:
             p.requires_grad_(False)
         for step in range(int(steps)):
-            if step % FIT_NEGATIVES_EVERY == 0:
+            scale = torch.exp(log_s)
+            if step % FIT_NEGATIVES_EVERY == 0:  # predicted surface in the model's frame, kept in the input's
                 neg = _predicted_surface(model, z.detach(), lvl, rng, dev)
+                neg = (neg - shift.detach().cpu().numpy()) / float(scale.detach())
                 d_neg, _ = unsigned_distance(mesh_n, neg)
                 q = torch.cat([q[:n_base], torch.as_tensor(neg, dtype=torch.float32, device=dev)])
                 u = torch.cat([u[:n_base], torch.as_tensor(np.minimum(d_neg, UDF_CLIP), dtype=torch.float32,
                                                            device=dev)])
-            for g in opt.param_groups:  # cosine from lr to lr / 10
-                g["lr"] = learning_rate(step, lr, max(int(steps) - 1, 1), lr_final=0.1, overlap=True)
+            for g in opt.param_groups:  # cosine from the peak to 1/10 of it
+                g["lr"] = learning_rate(step, g["peak"], max(int(steps) - 1, 1), lr_final=0.1, overlap=True)
             idx = torch.randint(0, len(q), (min(int(batch), len(q)),), generator=gen).to(dev)
-            logits = model.logits(z, q[idx][None], lvl)
+            if align:  # distances scale with the garment
+                qi, ui = q[idx] * scale + shift, torch.clamp(u[idx] * scale, max=UDF_CLIP)
+            else:
+                qi, ui = q[idx], u[idx]
+            logits = model.logits(z, qi[None], lvl)
             d = z - mean
-            loss = dist_loss(logits, u[idx][None], model.udf_clip) + prior * (d @ precision @ d.T).sum() / dim
+            loss = dist_loss(logits, ui[None], model.udf_clip) + prior * (d @ precision @ d.T).sum() / dim
+            if align:
+                loss = loss + FIT_ALIGN_PRIOR * ((log_s ** 2).sum() + (shift ** 2).sum())
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -205,27 +266,36 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
         if bar is not None:
             bar.close()
     z_fit = z.detach().cpu().numpy().astype(np.float64)[0]
+    sim = (Similarity(float(torch.exp(log_s).detach()), tuple(float(x) for x in shift.detach().cpu()))
+           if align else IDENTITY)
     if not guard:
-        return FitResult(z_fit, history, {})
+        return FitResult(z_fit, history, {}, sim)
     target = sample_surface(mesh_n, FIT_CHECK_POINTS, int(seed))[0]
     check = {"start": surface_check(space, z_start, target, lvl, seed),
-             "fitted": surface_check(space, z_fit, target, lvl, seed)}
+             "fitted": surface_check(space, z_fit, target, lvl, seed, align=sim)}
     check["kept"] = "fitted" if check["fitted"] <= check["start"] else "start"
-    return FitResult(z_fit if check["kept"] == "fitted" else z_start.copy(), history, check)
+    if check["kept"] == "fitted":
+        return FitResult(z_fit, history, check, sim)
+    return FitResult(z_start.copy(), history, check, IDENTITY)
 
 
 def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0,
                    level: str | None = None, progress: bool = False,
-                   rounds: int = FIT_PIECE_ROUNDS) -> FittedMesh:
+                   rounds: int = FIT_PIECE_ROUNDS, align: bool = False) -> FittedMesh:
     """Fit the code of ``mesh`` (`fit_code`, ``steps`` steps, surface check on), decode it at ``resolution``, and
     while the decoded mesh has more pieces than ``mesh`` (`topology.major_parts`: over 1 % of the area) fit on from
     that code for another ``steps`` steps, at most ``rounds`` times; a round's code is taken when its mesh has no
-    more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  Deterministic for a given ``seed``.
+    more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  ``align``: the first round also fits
+    a `Similarity` into the model's frame (`fit_code`), and later rounds fit the code alone on the garment carried
+    by it.  Deterministic for a given ``seed``.
     """
     if int(rounds) < 0:
         raise ValueError(f"rounds must be >= 0, got {rounds}")
     want = major_parts(mesh)
-    res = fit_code(space, mesh, steps=steps, seed=seed, level=level, progress=progress)
+    res = fit_code(space, mesh, steps=steps, seed=seed, level=level, progress=progress, align=align)
+    sim = res.align
+    if not sim.is_identity():
+        mesh = trimesh.Trimesh(sim.to_model(mesh.vertices), np.asarray(mesh.faces), process=False)
     z, rec = res.code, space.decode(res.code, resolution=resolution, level=level)
     current = major_parts(rec)
     history = [{"steps": int(steps), "parts": current, "check": res.check, "kept": True}]
@@ -238,4 +308,4 @@ def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, s
         history.append({"steps": int(steps), "parts": parts, "check": res.check, "kept": parts <= current})
         if parts <= current:
             z, rec, current = res.code, cand, parts
-    return FittedMesh(z, rec, history, want)
+    return FittedMesh(z, rec, history, want, sim)
