@@ -6,9 +6,10 @@ unseen categories with the shipped model, and write ``results/real_heldout.md`` 
 
 Each garment is written as an OBJ into ``--work`` and reconstructed exactly as a user would, with
 ``wordrobe reconstruct IN.obj --out OUT.obj --frame F --no-preview`` (default settings otherwise: shipped model,
-resolution 128, 100 fitting steps, units and category from the file name, arm pose auto), once per frame
+resolution 128, 100 fitting steps with the similarity alignment, the finish of
+`meshing.cleanup.finish_garment`, units and category from the file name, arm pose auto), once per frame
 preset: ``canonical`` (right for these files: they are stored in the canonical frame, A-pose) and ``auto``
-(bounding-box landmarks).  The reconstruction comes back in the input's frame, so it is compared with the
+(bounding-box landmarks); ``F-raw`` (e.g. ``auto-raw``) adds ``--align none --raw``.  The reconstruction comes back in the input's frame, so it is compared with the
 input directly, in canonical metres:
 
 * chamfer (L1): 20k surface samples on each mesh; ``acc`` = mean distance from the reconstruction's samples to
@@ -28,6 +29,7 @@ import contextlib
 import io
 import json
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -94,14 +96,18 @@ def topology(mesh) -> dict:
 
 # ----------------------------------------------------------------------------------------------- run
 def reconstruct(src: Path, out: Path, frame: str) -> dict:
-    """``wordrobe reconstruct src --out out --frame frame --no-preview`` (reused if ``out`` exists)."""
+    """``wordrobe reconstruct src --out out --frame frame --no-preview`` (reused if ``out`` exists); a ``frame``
+    of the form ``F-raw`` adds ``--align none --raw`` (the garment taken where ``--frame F`` puts it, the mesh as
+    MeshUDF gives it: what `wordrobe reconstruct` did before the alignment and the finish)."""
     log = out.with_suffix(".log")
     if out.is_file() and log.is_file():
         return read_json(log)
     t0 = time.time()
     buf = io.StringIO()
+    preset, _, raw = frame.partition("-")
+    extra = ["--align", "none", "--raw"] if raw == "raw" else []
     with contextlib.redirect_stdout(buf):
-        rc = wordrobe(["reconstruct", str(src), "--out", str(out), "--frame", frame, "--no-preview"])
+        rc = wordrobe(["reconstruct", str(src), "--out", str(out), "--frame", preset, "--no-preview", *extra])
     info = {"rc": rc, "seconds": round(time.time() - t0, 1), "stdout": buf.getvalue().strip().splitlines()}
     atomic_write_bytes(log, json.dumps(info).encode())
     return info
@@ -174,7 +180,7 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
     result = {"samples_each_way": SAMPLES, "frames": list(frames),
               "summary": {"real": summary(real, frames), "procedural_unseen": summary(fresh, ("canonical",))},
               "real": real, "procedural_unseen": fresh,
-              "command": "nice python experiments/eval_real_heldout.py"}
+              "command": "nice python experiments/eval_real_heldout.py " + " ".join(sys.argv[1:])}
     write_json(js, result)
     notes = ""
     if md.is_file() and NOTES_HEADING in md.read_text():
@@ -184,9 +190,11 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
              f"{len(real)} real garments of the MakeHuman clothes libraries (`wordrobe_lite.garments.real`, never "
              "trained on; A-pose, canonical metres) and 7 fresh procedural garments of the unseen categories "
              f"(seeds {FRESH_SEED + 1}..{FRESH_SEED + 7}), each reconstructed by `wordrobe reconstruct IN.obj --out "
-             "OUT.obj --frame F` with the shipped model and default settings (resolution 128, 100 fitting steps, "
+             "OUT.obj --frame F` with the shipped model and default settings (resolution 128, 100 fitting steps "
+             "with the similarity alignment onto the model's body, the finish of `meshing.cleanup.finish_garment`, "
              "category guessed from the file name, arm pose auto).  `canonical` is the right frame for these files; "
-             "`auto` places the garment by its bounding box.  CD: mean L1 surface distance, 20k samples each way, "
+             "`auto` places the garment by its bounding box; `auto-raw` is `auto` with `--align none --raw`: no "
+             "alignment, the mesh as MeshUDF gives it.  CD: mean L1 surface distance, 20k samples each way, "
              "mm, (acc: reconstruction -> input, comp: input -> reconstruction) / 2.  Loops: boundary loops after "
              "welding; pieces: parts with at least 1 % of the area.  Arms raised: the importer found A-pose sleeves and "
              "raised them to the T-pose before encoding (and lowered them again in the output).  Class: kind / "

@@ -8,8 +8,10 @@ alignment, MeshUDF at ``--resolution``, `meshing.cleanup.finish_garment`) and co
 pieces, slits (long thin loops in one axis-aligned plane, such as the centre line x = 0).  *Generation*: the
 garment geometry of `PROMPTS` through the product path (text embedding, prior, decode, clean-up as in
 `generation.prepare_geometry`, no texture), which has no ground truth: pieces, openings against those of its
-kind, slits, and the crotch height of garments with legs (the training trousers part at 0.78-0.86 m).
-Writes ``results/surface_quality.{md,json}`` and ``docs/surface_quality.png``.  Codes are cached in ``--work``
+kind, slits, and the crotch height of garments with legs (the procedural trousers' legs meet at 0.66-0.69 m by
+this measure).
+Writes ``results/surface_quality.{md,json}`` and ``docs/surface_quality.png`` (observations written by hand under
+``## Observations`` are kept).  Codes are cached in ``--work``
 (delete it to refit); the meshing is always redone, so a change to the mesher is measured in about a minute.
 """
 from __future__ import annotations
@@ -37,6 +39,8 @@ PROMPTS = (
     ("a hooded jacket", 3, False), ("a jumpsuit", 5, True), ("a onesie", 5, True),
     ("a sleeveless jumpsuit", 5, True), ("a sleeveless hooded jacket", 3, False),
 )
+#: Observations written by hand below this heading of an existing results/surface_quality.md are kept.
+NOTES_HEADING = "## Observations"
 #: Categories with legs, whose reconstruction's crotch height is compared with the ground truth's.
 LEGS = ("pants", "jumpsuit")
 
@@ -128,7 +132,7 @@ def main(argv=None) -> int:
             "garments": len(gen_rows), "one_piece": sum(r["pieces"] == 1 for r in gen_rows),
             "openings_of_kind": sum(r["loops"] == r["openings_of_kind"] for r in gen_rows),
             "with_slits": sum(bool(r["slits"]) for r in gen_rows),
-            "crotch_below_0.75m": sum(r.get("crotch_m", 1.0) < 0.75 for r in gen_rows)}
+            "crotch_below_0.6m": sum(r.get("crotch_m", 1.0) < 0.6 for r in gen_rows)}
     fileio.write_json(args.results / "surface_quality.json",
                       {"command": command.strip(), "summary": summary, "reconstruction": rec_rows,
                        "generation": gen_rows})
@@ -164,7 +168,8 @@ def main(argv=None) -> int:
         lines += [f"## Generated garments ({len(gen_rows)} everyday prompts, shipped models, MeshUDF {args.resolution})", "",
                   f"One piece: **{s['one_piece']} of {s['garments']}**; the openings of their kind: "
                   f"**{s['openings_of_kind']} of {s['garments']}**; with slits: {s['with_slits']}; legs joined below "
-                  f"0.75 m: {s['crotch_below_0.75m']}.", "",
+                  f"0.6 m (the procedural trousers' legs meet at 0.66-0.69 m by this measure): "
+                  f"{s['crotch_below_0.6m']}.", "",
                   "| prompt | openings (of its kind) | pinholes closed | boundary m | pieces | slits | crotch m |",
                   "|---|---:|---:|---:|---:|---|---:|"]
         for r in gen_rows:
@@ -173,7 +178,10 @@ def main(argv=None) -> int:
                          f"{r['boundary_m']:.2f} | {r['pieces']} | {_fmt_slits(r['slits'])} | {crotch} |")
         lines.append("")
     lines += ["Picture: `docs/surface_quality.png` (front and back; ground truth left of each reconstruction).", ""]
-    fileio.atomic_write_bytes(args.results / "surface_quality.md", ("\n".join(lines)).encode())
+    md = args.results / "surface_quality.md"
+    notes = md.read_text().split(NOTES_HEADING, 1)[1] if md.is_file() and NOTES_HEADING in md.read_text() else ""
+    lines += [NOTES_HEADING + (notes.rstrip("\n") if notes else "\n\n(to be written from the picture)"), ""]
+    fileio.atomic_write_bytes(md, ("\n".join(lines)).encode())
     _figure(pictures, args.figure)
     print(json.dumps(summary, indent=1))
     return 0
@@ -188,8 +196,13 @@ def _figure(pictures, path: Path) -> None:
 
     tiles = []
     for label, gt, mesh in pictures:
-        views = [v for m in ((gt, mesh) if gt is not None else (mesh,)) for v in render_views(m, size=160,
-                                                                                        views=("front", "back"))]
+        shown = (gt, mesh) if gt is not None else (mesh,)
+        lo = np.min([m.bounds[0] for m in shown], axis=0) - 0.03
+        hi = np.max([m.bounds[1] for m in shown], axis=0) + 0.03
+        # one square window for truth and reconstruction, front and back, centred on the body axis
+        r, cy = max(abs(lo[0]), abs(hi[0]), 0.5 * (hi[1] - lo[1])), 0.5 * (lo[1] + hi[1])
+        extent = (-r, r, cy - r, cy + r)
+        views = [v for m in shown for v in render_views(m, size=160, views=("front", "back"), extent=extent)]
         row = np.concatenate(views, axis=1)
         img = Image.fromarray(row)
         ImageDraw.Draw(img).text((4, 4), label[:34], fill=(0, 0, 0))

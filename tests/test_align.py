@@ -68,3 +68,24 @@ def test_reconstruct_brings_a_held_out_real_tshirt_back_as_itself(tmp_path, caps
     assert _chamfer_mm(rec, mesh) < 24.0
     # short sleeves stay short: the reconstruction reaches no further sideways than the input, give or take 4 cm
     assert abs(np.abs(rec.vertices[:, 0]).max() - np.abs(mesh.vertices[:, 0]).max()) < 0.04
+
+
+def test_a_reconstructed_garment_has_its_openings_and_its_normals(space):
+    """A fresh sleeveless dress (a seed no training set used), reconstructed as `wordrobe reconstruct` does: MeshUDF
+    leaves pinholes and bumps on the network's UDF (more boundary loops than the dress has); the finish closes them
+    and fairs the surface, and never closes one of the dress's own openings."""
+    from wordrobe_lite.garments import build_garment
+    from wordrobe_lite.geometry.surface import surface_report
+    from wordrobe_lite.latent.fit import fit_and_decode
+    from wordrobe_lite.meshing.cleanup import finish_garment, reconstruction_max_hole
+
+    dress = build_garment("dress_sleeveless", 990_011).mesh
+    fitted = fit_and_decode(space, dress, align=True)
+    raw = trimesh.Trimesh(fitted.align.to_input(fitted.mesh.vertices), fitted.mesh.faces, process=False)
+    finished, info = finish_garment(raw, max_hole=reconstruction_max_hole(dress))
+    before, after = surface_report(raw, dress), surface_report(finished, dress)
+    assert after["loops_ref"] == 4  # neck, two armholes, hem
+    assert after["loops"] == 4 and after["pieces"] == 1
+    assert before["loops"] > 4  # the raw MeshUDF surface of this dress has pinholes
+    assert after["normal_consistency"] > before["normal_consistency"] + 0.005
+    assert abs(after["boundary_ratio"] - 1) <= 0.15

@@ -93,10 +93,10 @@ def test_interpolate_ends_at_the_reconstructions_and_sample_writes_garments(trai
     assert main(["interpolate", a, b, "--steps", "3", "--out", str(tmp_path / "interp")] + opts) == 0
     assert sorted(p.name for p in (tmp_path / "interp").iterdir()) == [
         "latents.npz", "preview.png", "step_000.obj", "step_001.obj", "step_002.obj"]
-    assert main(["reconstruct", a, "--out", str(tmp_path / "a.obj")] + opts) == 0
+    assert main(["reconstruct", a, "--out", str(tmp_path / "a.obj"), "--align", "none"] + opts) == 0
     from wordrobe_lite.fileio import read_obj
 
-    # canonical input: the reconstruction and the first interpolation step are the same surface
+    # canonical input, no alignment: the reconstruction and the first interpolation step are the same surface
     np.testing.assert_allclose(read_obj(tmp_path / "interp" / "step_000.obj").vertices,
                                read_obj(tmp_path / "a.obj").vertices, atol=1e-5)
     z = np.load(tmp_path / "interp" / "latents.npz")["latents"]

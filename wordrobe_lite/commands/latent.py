@@ -33,6 +33,9 @@ def add_parser(subparsers) -> None:
         q.add_argument("--bf16", action="store_true",
                        help="decode under bfloat16 autocast (about 2.5x faster on CPUs with bf16 matmul)")
         q.add_argument("--no-preview", action="store_true", help="do not render the preview PNG")
+        q.add_argument("--raw", action="store_true",
+                       help="write the decoded meshes as MeshUDF gives them: no specks dropped, no pinholes closed, "
+                            "not faired (meshing.cleanup.finish_garment)")
 
     def refine_option(q):
         q.add_argument("--refine", type=int, default=FIT_STEPS, metavar="STEPS",
@@ -52,17 +55,16 @@ def add_parser(subparsers) -> None:
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it, fit the code "
-                                          "to it (--refine) and decode the latent into an open mesh (MeshUDF), "
-                                          "written as OBJ in the input's own frame "
+                                          "and a similarity onto the model's body to it (--refine, --align) and "
+                                          "decode the latent into an open mesh (MeshUDF; specks dropped, pinholes "
+                                          "closed and the surface faired unless --raw), written as OBJ in the "
+                                          "input's own frame "
                                           "and units (so it overlays the input), plus OUT.png (input | "
                                           "reconstruction).")
     r.add_argument("mesh", help="garment mesh file (OBJ/PLY/GLB/OFF/STL) or Korosteleva sample folder")
     common(r, "OBJ file to write")
     mesh_options(r)
     refine_option(r)
-    r.add_argument("--raw", action="store_true",
-                   help="write the decoded mesh as MeshUDF gives it: no pinholes closed, no specks dropped, not "
-                        "faired (meshing.cleanup.finish_garment)")
     r.add_argument("--align", choices=("similarity", "none"), default="similarity",
                    help="similarity (default): the fit also finds one scale and a shift that carry the garment onto "
                         "the model's body (a garment made for another body or placed a few cm off), and the "
@@ -118,8 +120,10 @@ def _nonempty(mesh, path, args):
 
 
 def _write_decoded(space, z, path, args):
-    """Decode ``z`` and write it as OBJ in canonical metres; returns the mesh."""
+    """Decode ``z`` (finished unless ``--raw``) and write it as OBJ in canonical metres; returns the mesh."""
     mesh = _decode(space, z, path, args)
+    if not args.raw:
+        mesh = finish_garment(mesh)[0]
     write_obj(path, mesh, header=f"wordrobe_lite decoded garment, canonical metres (model {args.model or 'pretrained'})")
     print(f"wrote {path} ({len(mesh.faces)} faces)")
     return mesh

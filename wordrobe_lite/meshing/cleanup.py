@@ -141,8 +141,9 @@ def fair_surface(mesh: trimesh.Trimesh, iterations: int = FAIR_ITERATIONS, lam: 
 def finish_garment(mesh, max_hole: float = HOLE_MAX_M, min_share: float = MIN_COMPONENT_SHARE,
                    fair_iterations: int = FAIR_ITERATIONS) -> tuple[trimesh.Trimesh, dict]:
     """A decoded garment (canonical metres) as a user gets it: vertices merged, degenerate faces and components
-    under ``min_share`` of the area dropped, the surface faired (`fair_surface`), boundary loops shorter than
-    ``max_hole`` closed.  Returns ``(mesh, info)`` with the components dropped, their area and the holes closed."""
+    under ``min_share`` of the area dropped, boundary loops shorter than ``max_hole`` closed, the surface faired
+    (`fair_surface`; a mesh to be decimated is better faired after the decimation, which leaves slivers and tiny
+    holes in a faired mesh: ``fair_iterations=0``, as `generation.prepare_geometry` does).  Returns ``(mesh, info)`` with the components dropped, their area and the holes closed."""
     m = clean(mesh, height=1e-10)
     v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
     info = {"decoded_faces": int(len(mesh.faces)), "decoded_vertices": int(len(mesh.vertices))}
@@ -156,11 +157,9 @@ def finish_garment(mesh, max_hole: float = HOLE_MAX_M, min_share: float = MIN_CO
     info["area_dropped_m2"] = round(float(area[~keep].sum()), 6)
     if not keep.all():
         v, f = compact(v, f[keep[comp]])
-    # faired before the pinholes are closed: a fan's centre averaged with its ring folds the fan, and decimation
-    # then leaves slivers
-    m = fair_surface(trimesh.Trimesh(v, f, process=False), fair_iterations)
-    v, f, info["holes_filled"] = fill_small_holes(m.vertices, m.faces, float(max_hole))
-    return trimesh.Trimesh(v, f, process=False), info
+    # the holes are judged on the surface as decoded: fairing shortens a ragged loop
+    v, f, info["holes_filled"] = fill_small_holes(v, f, float(max_hole))
+    return fair_surface(trimesh.Trimesh(v, f, process=False), fair_iterations), info
 
 
 def reconstruction_max_hole(garment, share: float = 0.8) -> float:

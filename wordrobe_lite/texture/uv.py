@@ -386,12 +386,17 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
             return Atlas(v, f, mesh_uvs(mesh), chart, int(chart.max()) + 1, True, reason,
                          np.arange(len(v)))
     if unwrap in ("auto", "panels"):
-        try:
-            atlas = panel_atlas(mesh, resolution=resolution, padding=padding, pack=pack)
-            ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
-                                   vertices=atlas.vertices)
-        except ValueError as exc:
-            ok, why = False, str(exc)
+        # xatlas' packer can overlap a panel with a few folded triangles; the shelves keep the panels apart
+        for attempt in dict.fromkeys((pack, "shelf")):
+            try:
+                atlas = panel_atlas(mesh, resolution=resolution, padding=padding, pack=attempt)
+                ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
+                                       vertices=atlas.vertices)
+            except ValueError as exc:
+                ok, why = False, str(exc)
+                break  # a panel folds over: no packing helps
+            if ok:
+                break
         if ok:
             atlas.reason = f"{atlas.reason} ({reason})"
             return atlas
