@@ -74,6 +74,25 @@ def test_make_atlas_tries_panels_first_and_names_its_unwraps(fakes):
         make_atlas(fakes.tube(), unwrap="cylinder")
 
 
+def test_panels_overlapped_by_the_packer_are_packed_by_shelves_not_dropped(fakes, monkeypatch):
+    """xatlas' packer can lay a panel with a few folded triangles over its neighbour; the garment then keeps its
+    panels, packed by shelves, instead of falling back to dozens of projection charts."""
+    import wordrobe_lite.texture.uv as uv
+
+    skirt = fakes.cone_tube(0.14, 0.3, 1.0, 0.5, n_theta=64, n_h=16)
+    real_pack = uv.xatlas_pack
+
+    def overlapping_pack(*args, **kw):
+        vmap, faces, packed = real_pack(*args, **kw)
+        return vmap, faces, np.abs(packed - 0.5) + 0.25  # the layout folded onto itself: charts overlap
+
+    monkeypatch.setattr(uv, "xatlas_pack", overlapping_pack)
+    atlas = make_atlas(skirt, resolution=256, pack="xatlas")
+    assert atlas.reason.startswith("garment panels") and "xatlas" not in atlas.reason and atlas.n_charts == 2
+    ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), 256, atlas.vertices)
+    assert ok, why
+
+
 def _split(mesh):
     """The mesh cut along its panel seams as a textured mesh is: one vertex per (position, chart)."""
     atlas = panel_atlas(mesh, resolution=128, padding=2)

@@ -26,6 +26,7 @@ from ..garments.io import prepare_mesh
 from ..garments.lexicon import prompt_warnings
 from ..latent.directions import parse_edit, phrase_list
 from ..latent.fit import FIT_STEPS, fit_code
+from ..meshing.cleanup import finish_garment
 from ..prompts import check_prompt
 from ..text.edit import check_settings, edit_latent, garment_embedding
 from ..text.embedders.images import load_image
@@ -200,7 +201,7 @@ def _edit(args) -> int:
         psi = garment_embedding(t2g.embedder, mesh_in, t2g.mapping.config.image_size, seed=args.seed)
         base = mesh_in
     ed = edit_latent(t2g, z, psi, feature, w=args.w, k=args.k, amount=args.amount)
-    mesh = t2g.decode(ed.z, args.resolution)
+    mesh = finish_garment(t2g.decode(ed.z, args.resolution))[0]
     edit_record = {"method": "clip", **ed.record(), "step_norm": float(np.linalg.norm(ed.z - z))}
     record = t2g.record(ed.z, kind="edit", source=str(src.resolve()), source_latent=[float(x) for x in z],
                         edit=edit_record, resolution=int(args.resolution))
@@ -235,6 +236,7 @@ def _edit_directions(args, feature: str, src: Path, saved, mesh_in) -> int:
     if len(mesh.faces) == 0:
         raise ValueError("the edited surface is empty (the UDF never gets close to 0): try a smaller --amount or "
                          "another --resolution")
+    mesh = finish_garment(mesh)[0]
     record = {"latent": [float(x) for x in ed.z], "latent_model": latent_identity(space),
               "package_version": __version__, "kind": "edit", "source": str(src.resolve()),
               "source_latent": [float(x) for x in z], "edit": ed.record(), "resolution": int(args.resolution)}
@@ -308,7 +310,7 @@ def _generate(args, kind: str) -> int:
                             resolution=int(args.resolution),
                             prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)
         title = Path(args.image).name
-    mesh = t2g.decode(z, args.resolution)
+    mesh = finish_garment(t2g.decode(z, args.resolution))[0]  # specks, pinholes, fairing (as generate does)
     out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite,
                         arrays={"latent": z, "psi": psi})
     print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz")
