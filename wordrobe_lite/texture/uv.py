@@ -252,6 +252,11 @@ def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "she
     """
     if pack not in ("shelf", "xatlas"):
         raise ValueError(f"unknown pack {pack!r}; use shelf or xatlas")
+    return _packed_atlas(*_panel_layout(mesh), resolution, padding, pack, "garment panels")
+
+
+def _panel_layout(mesh):
+    """`panel_atlas`'s flat panels before packing: ``(v, src, faces, uv, chart, vchart, n_charts)``."""
     m = clean_mesh(mesh)
     v, f = np.asarray(m.vertices), np.asarray(m.faces, dtype=np.int64)
     if len(f) == 0:
@@ -268,7 +273,7 @@ def panel_atlas(mesh, resolution: int = 1024, padding: int = 4, pack: str = "she
     flipped = signed_uv_areas(uv, faces) <= 0
     if flipped.mean() > 0.005:
         raise ValueError(f"{flipped.mean():.1%} of the panels' triangles fold over")
-    return _packed_atlas(v, src, faces, uv, chart, vchart, n_charts, resolution, padding, pack, "garment panels")
+    return v, src, faces, uv, chart, vchart, n_charts
 
 
 def _packed_atlas(v, src, faces, uv, chart, vchart, n_charts, resolution, padding, pack, what) -> Atlas:
@@ -386,15 +391,15 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
             return Atlas(v, f, mesh_uvs(mesh), chart, int(chart.max()) + 1, True, reason,
                          np.arange(len(v)))
     if unwrap in ("auto", "panels"):
+        try:
+            layout = _panel_layout(mesh)
+        except ValueError as exc:  # a panel folds over: no packing helps
+            layout, ok, why = None, False, str(exc)
         # xatlas' packer can overlap a panel with a few folded triangles; the shelves keep the panels apart
-        for attempt in dict.fromkeys((pack, "shelf")):
-            try:
-                atlas = panel_atlas(mesh, resolution=resolution, padding=padding, pack=attempt)
-                ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
-                                       vertices=atlas.vertices)
-            except ValueError as exc:
-                ok, why = False, str(exc)
-                break  # a panel folds over: no packing helps
+        for attempt in dict.fromkeys((pack, "shelf")) if layout is not None else ():
+            atlas = _packed_atlas(*layout, resolution, padding, attempt, "garment panels")
+            ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
+                                   vertices=atlas.vertices)
             if ok:
                 break
         if ok:
