@@ -64,7 +64,8 @@ def row(name: str, rep: dict) -> dict:
             "rest_median_mm": mm(m["rest_distance"]["median"]), "rest_p90_mm": mm(m["rest_distance"]["p90"]),
             "touch_share": m["rest_distance"]["touch_share"], "stretch_p99": m["stretch"]["p99"],
             "settled_at_s": m["settled_at_s"], "final_speed": m["final_mean_speed"],
-            "mean_drop_mm": mm(m["mean_drop"]), "goals": rep["goals"]}
+            "mean_drop_mm": mm(m["mean_drop"]), "split_vertices": run["split_vertices"],
+            "loose_vertices": run["loose_vertices"], "goals": rep["goals"]}
 
 
 def fmt(v, spec):
@@ -99,21 +100,39 @@ NOTES = """
 
 * Engine: Newton's `SolverVBD` on the CPU (warp kernels compile once, about 2-4 min cold, then load from
   `~/.cache/warp` in about 1 s; `compile_s` in each report.json is the first frame's excess over the median frame).
+  Wall s includes 3-5 s of setup per garment (the body collider, the model and its colouring).
+* Settings (`DrapeConfig.default`): 20 substeps x 1 VBD iteration at 60 fps, an air drag of 4/s, the cloth's rest
+  lengths those of the design (the start is pushed out of the body). A VBD iteration costs about 12 ms at 3.2k
+  particles and the contact refresh next to nothing (refreshing every 4th substep saved < 5 %), so the cost is
+  substeps x iterations; the stretch follows the step size, not the iteration count nor the stiffness. p99 stretch
+  of a tee / sleeveless dress / skirt / trousers: 10.7 / 37.6 / 12.8 / 10.1 % at the former 5 x 5, 7.7 / 23.6 /
+  8.3 / 6.8 % at 10 x 2, 13.5 / 54.3 / 15.8 % at 10 x 1, 4.9 / 12.8 / 4.5 % at 20 x 1 (tee 13.9 % at 3 x 10; a 3x
+  stiffer membrane and contact changed nothing). Without drag the dress and the skirt still moved at 0.08-0.1 m/s
+  at 2 s; 4/s settles all but one garment and leaves the stretch as it was. Design rest lengths lowered the stretch
+  of the one tee that started inside the body (77 vertices pushed out) from 11.7 to 8.1 %.
+* Before -> after on the same machine, those four garments (003, 008, 012, 017): wall 45 / 48 / 53 / 43 s ->
+  26 / 24 / 19 / 17 s; p99 stretch as above -> 4.9 / 13.1 / 4.7 / 3.8 %; settled at 1.40 / never / never / 1.80 s
+  -> 0.62 / 0.73 / 0.72 / 0.48 s; rest median 5.5 / 9.7 / 9.5 / 11.6 -> 7.2 / 8.7 / 9.5 / 13.3 mm.
 * Collider: the body proxy as a static triangle mesh (marching cubes of `body_sdf` at 8 mm: within 0.5 mm of the
   SDF at face centres, p99), grown by `margin` = 2 mm, particle radius 3 mm, contacts refreshed every substep.
-  Primitive capsules/ellipsoids would not be faster: the collision pipeline takes 2-15 ms per call against
-  about 250 ms per solver step (3.2k particles), and Newton's capsules have one radius, so the tapered limbs and the
-  elliptic torso sweep of the proxy would be approximated by cm rather than the mesh's sub-mm.
+  Primitive capsules/ellipsoids would not be faster (the contact refresh costs next to nothing), and Newton's
+  capsules have one radius, so the tapered limbs and the elliptic torso sweep of the proxy would be approximated by
+  cm rather than the mesh's sub-mm.
 * Trousers and skirts: their waist is looser than the hips (the generator adds ease everywhere), so without help
   they slide to the floor (a pair of jeans lost every vertex); their waistband rim is pinned (a belt).
 * Contact stiffness 1e4 let the shoulders sink in (a tee fell through with 2 substeps); 1e5 holds. Stiffer cloth
-  (1e6) with contact 1e5 fell through; 3e5 lowered the tee's p99 stretch only from 15 % to 14 %.
-* Open goals: p99 stretch is 13-18 % on tees, skirts and trousers, and it sits where the cloth hangs on the body
-  (a tee's most-stretched edges are on the shoulders, 4 mm from the body): VBD at 5 substeps x 5 iterations has
-  not converged there. Sleeveless dresses hang on narrow straps that slip over the shoulders (stretch 55-69 %, 11 to
-  1349 vertices lost). MeshUDF garments with non-manifold edges (3 of 17 here) are refused.
-* Wall times were measured on 2 cores shared with other jobs (load average about 8-9), so they read 3-4x slower
-  than on an idle machine.
+  (1e6) with contact 1e5 fell through at 5 substeps.
+* Non-manifold edges (2 garments of 20 here: 004 has an edge shared by four triangles, 016 two sliver flaps) are
+  repaired before the checks (`repair_non_manifold`: a flap is dropped and its tip carried along with the nearest
+  cloth vertex; the fans around a shared edge get their own vertex copies), so nothing is refused.
+* Open goals: p99 stretch on the four sleeveless garments (12-13 %): on the short dress 88 % of the most-stretched
+  edges are rims of the straps and armholes lying on the shoulders, and 3x the stiffness left it at 12.8 %, so the
+  straps look too short for the shoulders they wrap rather than unconverged (more substeps might still help: 23.6 %
+  at 10 x 2, 12.8 % at 20 x 1). Rest median on trousers, shorts and the long skirt (10.8-13.3 mm): loose legs hang 1-2 cm off the
+  body, and stiffer (better converged) cloth sags less onto it (wide trousers 11.6 mm at 5 x 5, 13.3 mm now); a
+  smaller margin and particle radius (1 + 2 mm) did not lower it. The floral dress (hangs from straps) still moves
+  at 2 s.
+* Wall times were measured on 2 cores shared with other jobs (load average about 2-2.5).
 """
 
 

@@ -10,7 +10,16 @@ from wordrobe_lite.cli import main
 from wordrobe_lite.garments.body import body_sdf
 from wordrobe_lite.garments.frame import frame
 from wordrobe_lite.sim import metrics
-from wordrobe_lite.sim.drape import DrapeConfig, DrapeError, check_garment, drape, import_newton, push_out, weld
+from wordrobe_lite.sim.drape import (
+    DrapeConfig,
+    DrapeError,
+    check_garment,
+    drape,
+    import_newton,
+    push_out,
+    repair_non_manifold,
+    weld,
+)
 
 HAS_NEWTON = importlib.util.find_spec("newton") is not None and importlib.util.find_spec("warp") is not None
 needs_newton = pytest.mark.skipif(
@@ -97,6 +106,30 @@ def test_undrapeable_garments_are_refused(case, words):
         check_garment(v, f, cfg)
 
 
+def flapped_tube():
+    """The welded tube with a flap on an inner edge (that edge is shared by three triangles)."""
+    v, f, _ = weld(tube().vertices, tube().faces)
+    return np.concatenate([v, [[0, 2.0, 0]]]), np.concatenate([f, [[f[0, 1], f[0, 2], len(v)]]])
+
+
+def test_repair_drops_a_flap_and_splits_an_edge_four_faces_share():
+    v, f = flapped_tube()
+    rv, rf, source = repair_non_manifold(v, f)
+    assert len(rf) == len(f) - 1 and len(rv) == len(v) and metrics.non_manifold_edges(rf) == 0
+    assert len(np.setdiff1d(np.arange(len(rv)), rf)) == 1  # the flap's tip, in no face now
+    v, f, _ = weld(tube().vertices, tube().faces)
+    e = metrics.edges_of(f)
+    y = v[e][:, :, 1]
+    k, j = e[np.nonzero((y[:, 0] == y[:, 1]) & (np.abs(y[:, 0] - np.median(v[:, 1])) < 0.02))[0][0]]  # a ring edge
+    u, d = (v[j] - v[k]) / np.linalg.norm(v[j] - v[k]), v - v[k]
+    other = v[k] + np.cross(u, d) + np.outer(d @ u, u)  # turned 90 degrees about that edge
+    v2, f2, _ = weld(np.concatenate([v, other]), np.concatenate([f, f + len(v)]))
+    assert len(v2) == 2 * len(v) - 2 and metrics.non_manifold_edges(f2) == 1  # the two tubes share one edge
+    rv, rf, source = repair_non_manifold(v2, f2)
+    assert len(rv) == len(v2) + 2 and len(rf) == len(f2) and metrics.non_manifold_edges(rf) == 0
+    np.testing.assert_array_equal(rv, v2[source])
+
+
 def test_missing_newton_names_the_extra(monkeypatch):
     import sys
 
@@ -134,6 +167,14 @@ def test_tiny_drape_keeps_topology_and_writes_files(tmp_path):
     report = read_json(paths["report.json"])
     assert report["engine"]["engine"] == "newton" and report["run"]["compile_s"] >= 0
     assert set(report["goals"]) >= {"nothing_lost", "p99_depth", "stretch_p99"}
+
+
+@needs_newton
+def test_a_flap_on_an_edge_is_dropped_and_its_tip_carried_along():
+    v, f = flapped_tube()
+    result = drape(trimesh.Trimesh(v, f, process=False), DrapeConfig.tiny())
+    assert result.info["loose_vertices"] == 1 and result.metrics["lost_vertices"] == 0
+    assert np.isfinite(result.vertices).all() and result.vertices[-1, 1] < v[-1, 1]  # the tip fell with the cloth
 
 
 def test_waist_rim_pins_bottoms_only():

@@ -1,9 +1,9 @@
 """Draping a garment on the body proxy with Newton's VBD cloth solver (``wordrobe drape``; notebook 05).
 
 The garment (canonical frame, metres, Y up) is welded by position (a mesh split at its UV seams would fall
-apart), checked (one piece, manifold edges, not too many particles), nudged out of the body where it starts
-inside, and simulated with `newton.solvers.SolverVBD` (vertex block descent; Chen et al., SIGGRAPH 2024) under
-gravity.  The body proxy collides as a static triangle mesh (`garments.body.body_mesh`) whose contact surface is
+apart), its edges shared by more than two triangles made manifold (`repair_non_manifold`), checked (one piece,
+manifold edges, not too many particles), nudged out of the body where it starts inside, and simulated with
+`newton.solvers.SolverVBD` (vertex block descent; Chen et al., SIGGRAPH 2024) under gravity and a light air drag.  The body proxy collides as a static triangle mesh (`garments.body.body_mesh`) whose contact surface is
 grown by ``margin``; particles meet it through Newton's collision pipeline, refreshed every substep.
 
 `drape` returns a `DrapeResult`: the draped vertices in the input's own vertex order (same faces and UVs), one
@@ -23,6 +23,7 @@ import trimesh
 from PIL import Image, ImageDraw
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from ..fileio import atomic_write_bytes, obj_bytes, png_bytes, write_json
 from ..garments.body import body_mesh, body_sdf
@@ -42,18 +43,31 @@ class DrapeError(ValueError):
 
 @dataclass(frozen=True)
 class DrapeConfig:
-    """Simulation settings.  `tiny` is for tests; `default` is what ``wordrobe drape`` runs."""
+    """Simulation settings.  `tiny` is for tests; `default` is what ``wordrobe drape`` runs.
+
+    Measured on a tee, a sleeveless dress, a skirt and trousers (3.2k particles, 2 shared CPU cores): a VBD
+    iteration costs about 12 ms and the contact refresh next to nothing, so a frame costs substeps x iterations.
+    The p99 edge stretch follows the step size, not the iteration count nor the stiffness: tee / dress / skirt /
+    trousers 10.7 / 37.6 / 12.8 / 10.1 % at 5 substeps x 5 iterations (0.32 s a frame); tee 13.9 % at 3 x 10;
+    7.7 / 23.6 / 8.3 / 6.8 % at 10 x 2; 13.5 / 54.3 / 15.8 % at 10 x 1 (0.12 s); 4.9 / 12.8 / 4.5 % at 20 x 1
+    (0.25 s), where a 3x stiffer membrane and contact changed nothing (4.9 / 12.8 %).  With drag 2/s 10 x 1 took
+    17-32 s against 23-28 s at 20 x 1 (the stiffer cloth settles sooner) for 13-50 % stretch against 4-13 %.
+    """
 
     seconds: float = 2.0             # simulated time
     fps: int = 60                    # frames per simulated second
-    substeps: int = 5                # solver steps per frame
-    iterations: int = 5              # VBD iterations per step
+    substeps: int = 20               # solver steps per frame (the step size sets the stretch: see above)
+    iterations: int = 1              # VBD iterations per step (more, at fewer substeps, stretched more)
     density: float = 0.2             # cloth areal density, kg/m^2 (a cotton tee)
     tri_ke: float = 1.0e5            # membrane (stretch) stiffness; 1e6 with contact_ke 1e5 let a tee through
     tri_ka: float = 1.0e5            # area stiffness
     tri_kd: float = 1.0e-4           # membrane damping
     edge_ke: float = 5.0             # bending stiffness
     edge_kd: float = 1.0e-2          # bending damping
+    drag: float = 4.0                # velocity decay per second (air), once a frame: without it the short dress and
+                                     # the skirt still moved at 0.08-0.1 m/s after 2 s; 2/s settled them by 1.1 s
+                                     # but not 3 long garments of 20; 4/s settled 2 of them by 1.2 s (not a floral
+                                     # dress that hangs from straps); the stretch did not change
     particle_radius: float = 0.003   # m
     margin: float = 0.002            # growth of the body's contact surface, m
     contact_gap: float = 0.02        # contact detection distance beyond the surface, m
@@ -123,6 +137,40 @@ def _pieces(n: int, faces: np.ndarray) -> int:
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
     return len(np.unique(labels[used]))
+
+
+def _corner_edge_counts(f: np.ndarray) -> np.ndarray:
+    """(F, 3): how many faces share the edge from corner j to corner j + 1 of each face."""
+    e = np.sort(np.stack([f, np.roll(f, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1)
+    _, inv, counts = np.unique(e, axis=0, return_inverse=True, return_counts=True)
+    return counts[inv.reshape(-1)].reshape(-1, 3)
+
+
+def repair_non_manifold(vertices: np.ndarray, faces: np.ndarray):
+    """Make the edges shared by more than two triangles manifold (a few MeshUDF garments have one or two): drop
+    the flaps on them (a face whose two other edges are open), then give each fan of faces around a vertex of a
+    remaining such edge (faces linked through the vertex's two-face edges) its own copy of the vertex.
+    (vertices, faces, source): ``source[i]`` is the input vertex the i-th output vertex copies; the copies come
+    after the input's vertices, and a dropped flap's tip stays as a vertex in no face."""
+    f = np.array(faces, dtype=np.int64)
+    c = _corner_edge_counts(f)
+    f = f[~((c > 2) & (np.roll(c, -1, 1) == 1) & (np.roll(c, -2, 1) == 1)).any(axis=1)]
+    c = _corner_edge_counts(f)
+    source = list(range(len(vertices)))
+    for p in np.unique(np.concatenate([f[c > 2], np.roll(f, -1, axis=1)[c > 2]])):
+        rows, cols = np.nonzero(f == p)
+        to_next, to_prev = c[rows, cols] == 2, c[rows, (cols + 2) % 3] == 2  # p's two-face edges
+        others = np.concatenate([f[rows, (cols + 1) % 3][to_next], f[rows, (cols + 2) % 3][to_prev]])
+        owners = np.concatenate([np.nonzero(to_next)[0], np.nonzero(to_prev)[0]])
+        order = np.argsort(others, kind="stable")
+        others, owners = others[order], owners[order]
+        same = others[1:] == others[:-1]  # the two faces of one edge (p, other)
+        links = coo_matrix((np.ones(same.sum()), (owners[:-1][same], owners[1:][same])), shape=(len(rows),) * 2)
+        n_fans, fan = connected_components(links, directed=False)
+        for k in range(1, n_fans):
+            f[rows[fan == k], cols[fan == k]] = len(source)
+            source.append(int(p))
+    return np.asarray(vertices)[source], f, np.asarray(source)
 
 
 def check_garment(vertices, faces, config: DrapeConfig) -> None:
@@ -234,16 +282,20 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     """
     config = DrapeConfig.default() if config is None else config
     rest, faces, inverse = weld(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    rest, faces, _ = repair_non_manifold(rest, faces)  # the input's vertices keep to the first copy of a split one
     check_garment(rest, faces, config)
     newton, wp = import_newton()
     fr = body_for(rest, faces, config)
     sdf = lambda p: body_sdf(p, fr)  # noqa: E731
     start, pushed = push_out(rest, sdf, config.margin + config.particle_radius)
     pinned = waist_rim(start, faces, fr, config)
+    loose = np.setdiff1d(np.arange(len(rest)), faces)  # in no face (a dropped flap's tip): held, then carried along
 
     t0 = time.perf_counter()
     with wp.ScopedDevice("cpu"):
-        model = _build(newton, wp, start, faces, fr, config, pinned)
+        model = _build(newton, wp, rest, faces, fr, config, np.union1d(pinned, loose))
+        model.particle_q.assign(start.astype(np.float32))  # start outside the body at the design rest lengths: a
+        # tee with 77 vertices pushed out stretched 8.1 % (p99) against 11.7 % with the pushed start as its rest
         solver = newton.solvers.SolverVBD(model, iterations=config.iterations)
         pipe = newton.CollisionPipeline(model, soft_contact_gap=config.contact_gap, include_static_kinematic_pairs=True)
         contacts = pipe.contacts()
@@ -256,11 +308,13 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
         for k in range(n_frames):
             tf = time.perf_counter()
             for _ in range(config.substeps):
-                pipe.collide(s0, contacts)  # cheap next to a solver step; once a frame lets fast cloth through
+                pipe.collide(s0, contacts)  # next to nothing: every 4th substep saved < 5 % of a frame
                 s0.clear_forces()
                 solver.step(s0, s1, control, contacts, dt)
                 s0, s1 = s1, s0
             q, qd = s0.particle_q.numpy().astype(np.float64), s0.particle_qd.numpy().astype(np.float64)
+            if config.drag > 0:
+                s0.particle_qd.assign((qd * np.exp(-config.drag / config.fps)).astype(np.float32))
             frame_s.append(time.perf_counter() - tf)
             speed = metrics.mean_speed(qd)
             finite = np.isfinite(q).all(axis=1)
@@ -277,10 +331,15 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
             if config.stop_when_settled and calm >= max(1, int(0.25 * config.fps)):
                 break
     final = q
+    if len(loose):  # the displacement of the nearest simulated vertex
+        held = np.setdiff1d(np.arange(len(rest)), loose)
+        near = held[cKDTree(start[held]).query(start[loose])[1]]
+        final[loose] = start[loose] + final[near] - start[near]
     warm = float(np.median(frame_s[1:])) if len(frame_s) > 1 else 0.0
     info = {**engine_version(), "frames": len(frames), "simulated_s": round(len(frames) / config.fps, 6),
             "particles": int(len(rest)), "triangles": int(len(faces)), "input_vertices": int(len(inverse)),
             "pushed_out_at_start": pushed, "pinned_waist_vertices": int(len(pinned)),
+            "split_vertices": int(len(rest) - inverse.max() - 1), "loose_vertices": len(loose),
             "arm_angle_deg": float(fr.arm_angle_deg),
             "setup_s": round(setup_s, 3), "first_frame_s": round(frame_s[0], 3),
             "compile_s": round(max(frame_s[0] - warm, 0.0), 3), "frame_s_median": round(warm, 4),
