@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import trimesh
 
 from ..geometry.mesh import from_network_mesh, sample_surface, to_network_mesh
 from ..geometry.topology import drop_small_parts
@@ -162,11 +163,18 @@ class LatentSpace:
         steps = FIT_STEPS if steps is None else int(steps)
         return fit_code(self, mesh, steps=steps, seed=seed, level=level, progress=progress, guard=guard).code
 
-    def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None, refine: int = 0):
+    def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None, refine: int = 0,
+                    align: bool = False):
         """Encode then decode a garment mesh (canonical metres in and out); ``refine`` > 0 fits the code first
-        (that many steps, and more while the decoded mesh has more pieces than the input: `fit.fit_and_decode`)."""
+        (that many steps, and more while the decoded mesh has more pieces than the input: `fit.fit_and_decode`);
+        ``align`` (with ``refine``) also fits a similarity onto the model's body, and the mesh comes back in the
+        input's place.  The mesh is MeshUDF's (`wordrobe reconstruct` also applies `meshing.cleanup.finish_garment`)."""
         if refine:
-            return fit_and_decode(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level).mesh
+            fitted = fit_and_decode(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level,
+                                    align=align)
+            m = fitted.mesh
+            return m if fitted.align.is_identity() else trimesh.Trimesh(fitted.align.to_input(m.vertices), m.faces,
+                                                                        process=False)
         return self.decode(self.encode(mesh, seed), resolution, level)
 
     # ------------------------------------------------------------------------------------------- explore
