@@ -154,6 +154,30 @@ def write_results(args, argv, config, rows, refused, t_all) -> None:
     atomic_write_bytes(f"{args.results}.md", "\n".join(md).encode())
 
 
+def figure(rows, out: Path, path: Path, picks=("003", "008", "012", "017")) -> None:
+    """The before/after previews (`sim.drape.write_outputs`) of one garment of each kind, stacked, each headed by
+    its figures: ``path`` (the notebooks' and README's drape picture)."""
+    from PIL import Image, ImageDraw
+
+    from wordrobe_lite.fileio import write_png
+
+    tiles = []
+    for key in picks:
+        r = next((r for r in rows if r["garment"].startswith(key)), None)
+        if r is None or not (out / r["garment"] / "preview.png").is_file():
+            continue
+        img = Image.open(out / r["garment"] / "preview.png").convert("RGB")
+        head = Image.new("RGB", (img.width, 18), (255, 255, 255))
+        ImageDraw.Draw(head).text((4, 3), f"{r['garment'][4:]}: stretch p99 {fmt(r['stretch_p99'], '.1%')}, rest "
+                                          f"median {fmt(r['rest_median_mm'], '.1f')} mm, settled at "
+                                          f"{fmt(r['settled_at_s'], '.2f')} s, {r['wall_s']:.0f} s wall", fill=(0, 0, 0))
+        tiles += [np.asarray(head), np.asarray(img)]
+    if tiles:
+        width = max(t.shape[1] for t in tiles)
+        write_png(path, np.concatenate([np.pad(t, ((0, 0), (0, width - t.shape[1]), (0, 0)), constant_values=255)
+                                        for t in tiles]))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--garments", default="/tmp/g/batch")
@@ -162,13 +186,16 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="drape only the first N garments")
     ap.add_argument("--seconds", type=float, default=None)
     ap.add_argument("--order", default=None, help="comma-separated folder-name prefixes to drape first (e.g. 001,016)")
-    ap.add_argument("--table-only", action="store_true", help="rewrite <results>.md from <results>.json")
+    ap.add_argument("--table-only", action="store_true",
+                    help="rewrite <results>.md (and the figure, from the previews in --out) from <results>.json")
+    ap.add_argument("--figure", default="docs/drape.png", help="before/after sheet of a tee, a dress, a skirt, trousers")
     args = ap.parse_args(argv)
     if args.table_only:
         doc = read_json(f"{args.results}.json")
         argv = doc["command"].split()[3:]
         t_all = time.perf_counter() - doc["total_s"]
         write_results(args, argv, DrapeConfig(**doc["config"]), doc["rows"], doc["refused"], t_all)
+        figure(doc["rows"], Path(args.out), Path(args.figure))
         return 0
     garments = Path(args.garments)
     if not garments.exists():
@@ -202,6 +229,7 @@ def main(argv=None) -> int:
               f"{fmt(r['p99_depth_mm'], '.1f')} mm, rest {fmt(r['rest_median_mm'], '.1f')} mm, stretch "
               f"{fmt(r['stretch_p99'], '.3f')}, settled {r['settled_at_s']}", flush=True)
     write_results(args, argv, config, rows, refused, t_all)
+    figure(rows, Path(args.out), Path(args.figure))
     return 0
 
 
