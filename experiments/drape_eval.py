@@ -101,18 +101,22 @@ NOTES = """
 * Engine: Newton's `SolverVBD` on the CPU (warp kernels compile once, about 2-4 min cold, then load from
   `~/.cache/warp` in about 1 s; `compile_s` in each report.json is the first frame's excess over the median frame).
   Wall s includes 3-5 s of setup per garment (the body collider, the model and its colouring).
-* Settings (`DrapeConfig.default`): 20 substeps x 1 VBD iteration at 60 fps, an air drag of 4/s, the cloth's rest
+* Settings (`DrapeConfig.default`): 30 substeps x 1 VBD iteration at 60 fps, an air drag of 4/s, the cloth's rest
   lengths those of the design (the start is pushed out of the body). A VBD iteration costs about 12 ms at 3.2k
   particles and the contact refresh next to nothing (refreshing every 4th substep saved < 5 %), so the cost is
   substeps x iterations; the stretch follows the step size, not the iteration count nor the stiffness. p99 stretch
   of a tee / sleeveless dress / skirt / trousers: 10.7 / 37.6 / 12.8 / 10.1 % at the former 5 x 5, 7.7 / 23.6 /
   8.3 / 6.8 % at 10 x 2, 13.5 / 54.3 / 15.8 % at 10 x 1, 4.9 / 12.8 / 4.5 % at 20 x 1 (tee 13.9 % at 3 x 10; a 3x
-  stiffer membrane and contact changed nothing). Without drag the dress and the skirt still moved at 0.08-0.1 m/s
-  at 2 s; 4/s settles all but one garment and leaves the stretch as it was. Design rest lengths lowered the stretch
-  of the one tee that started inside the body (77 vertices pushed out) from 11.7 to 8.1 %.
-* Before -> after on the same machine, those four garments (003, 008, 012, 017): wall 45 / 48 / 53 / 43 s ->
-  26 / 24 / 19 / 17 s; p99 stretch as above -> 4.9 / 13.1 / 4.7 / 3.8 %; settled at 1.40 / never / never / 1.80 s
-  -> 0.62 / 0.73 / 0.72 / 0.48 s; rest median 5.5 / 9.7 / 9.5 / 11.6 -> 7.2 / 8.7 / 9.5 / 13.3 mm.
+  stiffer membrane and contact changed nothing); at 30 x 1 the fitted sleeveless top and the short dress, which hang
+  from straps, 6.4 / 7.2 % (12.4 / 13.1 % at 20 x 1) for 28-30 s instead of 22-24 s. Without drag the dress and
+  the skirt still moved at 0.08-0.1 m/s at 2 s; 4/s settles them and leaves the stretch as it was. Design rest
+  lengths lowered the stretch of the one tee that started inside the body (77 vertices pushed out) from 11.7 to
+  8.1 %.
+* Before -> after on the same machine, four garments (003, 008, 012, 017), 5 x 5 -> 30 x 1: wall 45 / 48 / 53 /
+  43 s -> 27 / 35 / 28 / 21 s; p99 stretch 10.7 / 37.6 / 12.8 / 10.1 % -> 2.7 / 7.2 / 2.4 / 1.9 %; settled at
+  1.40 / never / never / 1.80 s -> 0.57 / 0.67 / 0.68 / 0.33 s; rest median 5.5 / 9.7 / 9.5 / 11.6 -> 8.7 / 9.2 /
+  11.0 / 13.6 mm. With 20 x 1 instead of 30 x 1 the 20 garments met the stretch goal 16 times (the four sleeveless
+  ones at 12-13 %), settled 19 times and rested within 1 cm 14 times.
 * Collider: the body proxy as a static triangle mesh (marching cubes of `body_sdf` at 8 mm: within 0.5 mm of the
   SDF at face centres, p99), grown by `margin` = 2 mm, particle radius 3 mm, contacts refreshed every substep.
   Primitive capsules/ellipsoids would not be faster (the contact refresh costs next to nothing), and Newton's
@@ -125,23 +129,22 @@ NOTES = """
 * Non-manifold edges (2 garments of 20 here: 004 has an edge shared by four triangles, 016 two sliver flaps) are
   repaired before the checks (`repair_non_manifold`: a flap is dropped and its tip carried along with the nearest
   cloth vertex; the fans around a shared edge get their own vertex copies), so nothing is refused.
-* Open goals: p99 stretch on the four sleeveless garments (12-13 %): on the short dress 88 % of the most-stretched
-  edges are rims of the straps and armholes lying on the shoulders, and 3x the stiffness left it at 12.8 %, so the
-  straps look too short for the shoulders they wrap rather than unconverged (more substeps might still help: 23.6 %
-  at 10 x 2, 12.8 % at 20 x 1). Rest median on trousers, shorts and the long skirt (10.8-13.3 mm): loose legs hang 1-2 cm off the
-  body, and stiffer (better converged) cloth sags less onto it (wide trousers 11.6 mm at 5 x 5, 13.3 mm now); a
-  smaller margin and particle radius (1 + 2 mm) did not lower it. The floral dress (hangs from straps) still moves
-  at 2 s.
+* Open goal: the rest median on the five trousers and shorts, two skirts and one dress (10.4-13.7 mm): loose legs
+  and flared skirts hang 1-2 cm off the body, and stiffer (better converged) cloth sags less onto it (wide trousers
+  11.6 mm at 5 x 5, 13.3 mm at 20 x 1, 13.6 mm at 30 x 1); a smaller margin and particle radius (1 + 2 mm) did not
+  lower it. These garments are looser than the body by design (the generator adds ease everywhere), so part of the
+  gap is the garment, not the contact.
 * Wall times were measured on 2 cores shared with other jobs (load average about 2-2.5).
 """
 
 
 def write_results(args, argv, config, rows, refused, t_all) -> None:
     """Write <results>.json and .md with the garments done so far."""
+    total_s = round(time.perf_counter() - t_all, 1)
     command = "nice python experiments/drape_eval.py " + " ".join(argv if argv is not None else sys.argv[1:])
     doc = {"command": command, "engine": engine_version(), "config": dataclasses.asdict(config), "goals": metrics.GOALS,
            "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, shared", "rows": rows,
-           "refused": refused, "goals_met": summary(rows), "total_s": round(time.perf_counter() - t_all, 1)}
+           "refused": refused, "goals_met": summary(rows), "total_s": total_s}
     write_json(f"{args.results}.json", doc)
     md = ["# Draping generated garments on the body proxy\n",
           f"`{command}` (Newton {doc['engine']['newton']}, warp {doc['engine']['warp']}, {doc['engine']['solver']}; "

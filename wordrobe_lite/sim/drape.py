@@ -52,11 +52,13 @@ class DrapeConfig:
     7.7 / 23.6 / 8.3 / 6.8 % at 10 x 2; 13.5 / 54.3 / 15.8 % at 10 x 1 (0.12 s); 4.9 / 12.8 / 4.5 % at 20 x 1
     (0.25 s), where a 3x stiffer membrane and contact changed nothing (4.9 / 12.8 %).  With drag 2/s 10 x 1 took
     17-32 s against 23-28 s at 20 x 1 (the stiffer cloth settles sooner) for 13-50 % stretch against 4-13 %.
+    At 30 x 1 the two garments hanging from straps, a fitted sleeveless top and a short sleeveless dress, stretch
+    6.4 / 7.2 % (12.4 / 13.1 % at 20 x 1) in 28-30 s (22-24 s).
     """
 
     seconds: float = 2.0             # simulated time
     fps: int = 60                    # frames per simulated second
-    substeps: int = 20               # solver steps per frame (the step size sets the stretch: see above)
+    substeps: int = 30               # solver steps per frame (the step size sets the stretch: see above)
     iterations: int = 1              # VBD iterations per step (more, at fewer substeps, stretched more)
     density: float = 0.2             # cloth areal density, kg/m^2 (a cotton tee)
     tri_ke: float = 1.0e5            # membrane (stretch) stiffness; 1e6 with contact_ke 1e5 let a tee through
