@@ -30,11 +30,19 @@ def welded(mesh):
     return clean(mesh, height=1e-10)
 
 
+def _loops(welded_mesh) -> list[np.ndarray]:
+    """The boundary loops of an already welded mesh as closed polylines ``(k, 3)``, longest first."""
+    v = np.asarray(welded_mesh.vertices, np.float64)
+    return [v[lp] for lp in boundary_loops(welded_mesh)]
+
+
+def _length(p: np.ndarray) -> float:
+    return float(np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1).sum())
+
+
 def loop_lengths(mesh) -> list[float]:
     """Lengths (m) of the boundary loops of the welded mesh, longest first."""
-    m = welded(mesh)
-    v = np.asarray(m.vertices, np.float64)
-    return [float(np.linalg.norm(v[lp] - v[np.roll(lp, -1)], axis=1).sum()) for lp in boundary_loops(m)]
+    return [_length(p) for p in _loops(welded(mesh))]
 
 
 def slits(mesh, min_length: float = SLIT_MIN_LENGTH_M, width: float = SLIT_WIDTH_M,
@@ -45,12 +53,14 @@ def slits(mesh, min_length: float = SLIT_MIN_LENGTH_M, width: float = SLIT_WIDTH
     Each is ``{"planes": {axis: coordinate} of the axis-aligned planes it lies in (within ``width``), "length_m"}``:
     a slit on the front centre line lies in x = 0 and in the z of the garment's front.
     """
-    m = welded(mesh)
-    v = np.asarray(m.vertices, np.float64)
+    return _slits(_loops(welded(mesh)), min_length, width, aspect)
+
+
+def _slits(loops, min_length: float = SLIT_MIN_LENGTH_M, width: float = SLIT_WIDTH_M,
+           aspect: float = SLIT_ASPECT) -> list[dict]:
     out = []
-    for lp in boundary_loops(m):
-        p = v[lp]
-        length = float(np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1).sum())
+    for p in loops:
+        length = _length(p)
         if length < min_length:
             continue
         span = p.max(0) - p.min(0)
@@ -84,9 +94,11 @@ def crotch_height(mesh, band: float = CROTCH_BAND_M, samples: int = 40_000) -> f
 def surface_report(mesh, reference=None, seed: int = 0) -> dict:
     """Loops, their total length, pieces and slits of ``mesh``; with a ``reference`` (the ground truth) also its
     loops and total length, their ratio, and the normal consistency."""
-    lengths = loop_lengths(mesh)
-    out = {"loops": len(lengths), "boundary_m": round(float(sum(lengths)), 4), "pieces": major_parts(welded(mesh)),
-           "slits": slits(mesh)}
+    m = welded(mesh)
+    loops = _loops(m)
+    lengths = [_length(p) for p in loops]
+    out = {"loops": len(lengths), "boundary_m": round(float(sum(lengths)), 4), "pieces": major_parts(m),
+           "slits": _slits(loops)}
     if reference is not None:
         ref = loop_lengths(reference)
         out.update({"loops_ref": len(ref), "boundary_ref_m": round(float(sum(ref)), 4),

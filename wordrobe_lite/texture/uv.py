@@ -393,10 +393,11 @@ def make_atlas(mesh, resolution: int = 1024, padding: int = 4, reuse: bool = Tru
     if unwrap in ("auto", "panels"):
         try:
             layout = _panel_layout(mesh)
+            packs = [pack] if pack == "shelf" else [pack, "shelf"]
         except ValueError as exc:  # a panel folds over: no packing helps
-            layout, ok, why = None, False, str(exc)
+            packs, ok, why = [], False, str(exc)
         # xatlas' packer can overlap a panel with a few folded triangles; the shelves keep the panels apart
-        for attempt in dict.fromkeys((pack, "shelf")) if layout is not None else ():
+        for attempt in packs:
             atlas = _packed_atlas(*layout, resolution, padding, attempt, "garment panels")
             ok, why, _ = check_uvs(atlas.uv, atlas.faces, len(atlas.vertices), resolution=min(resolution, 512),
                                    vertices=atlas.vertices)
