@@ -129,9 +129,12 @@ def evaluate(name: str, gt, meta: dict, work: Path, frames, cached: bool = False
         rec = load_mesh(out)
         kind, sleeve = shape_class(rec, tpose)
         arm = re.search(r"sleeves (\d+) deg below horizontal", " ".join(info["stdout"]))
+        legs = re.search(r"legs stand ([\d.]+) deg out, the body's ([\d.]+): fitted with the legs turned",
+                         " ".join(info["stdout"]))
         row[frame] = {**chamfer_l1(rec, gt), **topology(rec), "faces": int(len(rec.faces)),
                       "class": [kind, sleeve], "same_kind": kind == kind_in, "same_sleeve": sleeve == sleeve_in,
-                      "arms_raised_from_deg": int(arm.group(1)) if arm else None, "seconds": info["seconds"],
+                      "arms_raised_from_deg": int(arm.group(1)) if arm else None,
+                      "legs_turned_from_deg": float(legs.group(1)) if legs else None, "seconds": info["seconds"],
                       "fit_rounds": sum("fit round" in ln for ln in info["stdout"]),
                       "y_range_m": [round(float(rec.vertices[:, 1].min()), 3),
                                     round(float(rec.vertices[:, 1].max()), 3)]}
@@ -156,9 +159,19 @@ def summary(rows, frames) -> dict:
     return out
 
 
+def _pose_cell(e: dict) -> str:
+    """What the import and the fit did to the pose: sleeves raised to the T-pose, legs fitted at the body's stance."""
+    out = []
+    if e.get("arms_raised_from_deg"):
+        out.append(f"arms raised from {e['arms_raised_from_deg']} deg")
+    if e.get("legs_turned_from_deg"):
+        out.append(f"legs fitted at the body's stance (from {e['legs_turned_from_deg']:.1f} deg)")
+    return "; ".join(out) or "as given"
+
+
 def table(rows, frames) -> list[str]:
     head = "| garment | kind / sleeve | loops in | " + " | ".join(
-        f"{f}: CD mm (acc/comp) | loops | pieces | class | arms raised" for f in frames) + " |"
+        f"{f}: CD mm (acc/comp) | loops | pieces | class | pose" for f in frames) + " |"
     lines = [head, "|" + "---|" * (3 + 5 * len(frames))]
     yn = {True: "", False: " **x**"}
     for r in rows:
@@ -171,7 +184,7 @@ def table(rows, frames) -> list[str]:
             e = r[f]
             cells += [f"{e['chamfer_mm']:.1f} ({e['acc_mm']:.1f}/{e['comp_mm']:.1f})", str(e["loops"]),
                       str(e["pieces"]), f"{e['class'][0]}{yn[e['same_kind']]} / {e['class'][1]}{yn[e['same_sleeve']]}",
-                      f"from {e['arms_raised_from_deg']} deg" if e.get("arms_raised_from_deg") else "no"]
+                      _pose_cell(e)]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 

@@ -70,14 +70,15 @@ def main(argv=None) -> int:
     from wordrobe_lite.geometry.surface import crotch_height, surface_report
     import trimesh
 
-    from wordrobe_lite.latent.fit import Similarity, fit_and_decode
+    from wordrobe_lite.garments.pose import set_leg_angle
+    from wordrobe_lite.latent.fit import Similarity, fit_garment
     from wordrobe_lite.latent.space import LatentSpace
     from wordrobe_lite.meshing.cleanup import finish_garment, reconstruction_max_hole
 
     torch.set_num_threads(args.threads)
     work = args.work / f"s{args.seed}"
     work.mkdir(parents=True, exist_ok=True)
-    codes_path = work / "codes.npz"
+    codes_path = work / "fits.npz"  # per garment: the code, the similarity (4) and the leg stance (2)
     codes = dict(np.load(codes_path)) if codes_path.exists() else {}
     rec_rows, gen_rows, pictures = [], [], []
     if "reconstruction" not in args.skip:
@@ -85,13 +86,19 @@ def main(argv=None) -> int:
         for k, cat in enumerate(tqdm(CATEGORIES, desc="reconstruct")):
             g = build_garment(cat, args.seed + k)
             key = f"{cat}_{args.seed + k}"
-            if key not in codes:  # the code and the similarity of `wordrobe reconstruct`'s fit
-                fitted = fit_and_decode(space, g.mesh, resolution=args.resolution, seed=0, align=True)
-                codes[key] = np.r_[fitted.code, fitted.align.scale, fitted.align.shift]
+            if key not in codes:  # the code, the similarity and the leg stance of `wordrobe reconstruct`'s fit
+                fit = fit_garment(space, g.mesh, resolution=args.resolution, seed=0, align=True)
+                legs = fit.legs if fit.legs is not None and fit.legs["turned"] else None
+                stance = [legs["read_deg"], legs["body_deg"]] if legs else [np.nan, np.nan]
+                codes[key] = np.r_[fit.fitted.code, fit.fitted.align.scale, fit.fitted.align.shift, stance]
                 fileio.write_npz(codes_path, codes)
-            z, sim = codes[key][:-4], Similarity(float(codes[key][-4]), tuple(codes[key][-3:]))
+            c = codes[key]
+            z, sim, stance = c[:-6], Similarity(float(c[-6]), tuple(c[-5:-2])), c[-2:]
             raw = space.decode(z, resolution=args.resolution)
-            raw = trimesh.Trimesh(sim.to_input(raw.vertices), raw.faces, process=False)
+            v = sim.to_input(raw.vertices)
+            if np.isfinite(stance).all():  # fitted at the body's leg stance: turned back to the garment's
+                v = set_leg_angle(v, float(stance[1]), float(stance[0]))
+            raw = trimesh.Trimesh(v, raw.faces, process=False)
             rec = finish_garment(raw, max_hole=reconstruction_max_hole(g.mesh))[0]
             raw_report = surface_report(raw, g.mesh)
             row = {"garment": key, **surface_report(rec, g.mesh),

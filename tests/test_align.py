@@ -89,3 +89,20 @@ def test_a_reconstructed_garment_has_its_openings_and_its_normals(space):
     assert before["loops"] > 4  # the raw MeshUDF surface of this dress has pinholes
     assert after["normal_consistency"] > before["normal_consistency"] + 0.005
     assert abs(after["boundary_ratio"] - 1) <= 0.15
+
+
+def test_trousers_standing_apart_are_fitted_at_the_body_stance_and_turned_back(space, real_garments_dir):
+    """The real A-pose trousers of ``shared/real_garments`` stand 7.4 degrees out where the body's legs stand 1.9:
+    fitted as they stand they melt (27.8 mm before the stance was tried); `fit_garment` also fits them at the body's
+    stance, turns the result back, and keeps it (bound 23 mm)."""
+    from wordrobe_lite.garments.io import prepare_mesh
+    from wordrobe_lite.latent.fit import fit_garment
+
+    mesh, _, _ = prepare_mesh(real_garments_dir / "mh_male_pants.obj", pose="keep")
+    g = fit_garment(space, mesh, align=True)
+    assert g.legs is not None and g.legs["read_deg"] > 5.0 and g.legs["turned"]
+    assert g.legs["chamfer_mm"]["turned"] < g.legs["chamfer_mm"]["as_given"]
+    assert _chamfer_mm(g.mesh, mesh) < 23.0
+    # the reconstruction stands like the input: its hems as far apart as the input's, give or take 3 cm
+    lo = lambda v: v[v[:, 1] < v[:, 1].min() + 0.1]  # noqa: E731
+    assert abs(np.abs(lo(g.mesh.vertices)[:, 0]).mean() - np.abs(lo(mesh.vertices)[:, 0]).mean()) < 0.03

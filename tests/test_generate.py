@@ -320,3 +320,18 @@ def test_everyday_words_come_back_as_their_garment_and_odd_words_are_warned_abou
     assert run(["a red bikini", "--out", str(tmp_path / "b"), *FAST]) == 0
     assert "'bikini' is not a garment this model can make" in capsys.readouterr().out
     assert "the nearest is a crop top" in json.loads((tmp_path / "b" / "report.json").read_text())["warnings"][0]
+
+
+def test_a_prompt_naming_no_garment_gets_the_default_garment_and_says_so(models, tmp_path, capsys):
+    """"something red" is a red t-shirt, not whatever training caption lies nearest; nonsense says which words
+    were not understood; the report records the text the shape came from."""
+    from wordrobe_lite.text.reading import DEFAULT_GARMENT
+
+    red = G.generate("something red", resolution=64, models=models, texture_resolution=TEX)
+    tee = G.generate(DEFAULT_GARMENT, resolution=64, models=models, texture_resolution=TEX)
+    assert red.report["shape"] == {"shape_prompt": DEFAULT_GARMENT, "default_shape": True}
+    assert np.allclose(red.latent, tee.latent) and "default garment" in red.report["warnings"][0]
+    assert tee.report["shape"]["default_shape"] is False and tee.report["warnings"] == []
+    assert run(["xkcd blorp quux", "--out", str(tmp_path / "n"), *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "'blorp'" in out and "English" in out

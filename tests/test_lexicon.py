@@ -16,6 +16,7 @@ from wordrobe_lite.garments.measure import shape_attributes
 from wordrobe_lite.garments.params import CATEGORIES, sample_params
 from wordrobe_lite.text import prior
 from wordrobe_lite.text.word_suite import lexicon_prompts, phrase, score
+from wordrobe_lite.text.reading import DEFAULT_GARMENT, read_prompt, texture_warnings
 
 
 def test_lexicon_names_every_category_in_everyday_words():
@@ -66,8 +67,32 @@ def test_words_we_cannot_make_get_a_warning_naming_the_nearest_garment():
     assert len(w) == 2 and "bikini" in w[0] and "the nearest is a crop top" in w[0] and "scarf" in w[1]
     assert lexicon.unsupported_words("a pair of baggy jeans") == []
     assert lexicon.find_words("a pencil skirt") == ["pencil skirt"]
-    assert lexicon.prompt_warnings("a pair of jorts") == []                 # a held-out word is still a word
-    assert "names no garment" in lexicon.prompt_warnings("something blue and warm")[0]
+    assert read_prompt("a pair of jorts").warnings == ()                  # a held-out word is still a word
+    assert "names no garment" in read_prompt("something hooded and warm").warnings[0]
+
+
+def test_prompts_that_ask_for_nothing_or_too_much_say_so():
+    # colours only: the default garment, textured as asked, and a warning saying so
+    r = read_prompt("something red")
+    assert r.shape_prompt == DEFAULT_GARMENT and r.default_shape and "'red'" in r.warnings[0]
+    assert "default garment" in r.warnings[0]
+    # a contradiction names both words
+    r = read_prompt("a sleeveless long-sleeved top")
+    assert not r.default_shape and len(r.warnings) == 1
+    assert "'sleeveless' and 'long-sleeved' contradict each other" in r.warnings[0]
+    assert lexicon.conflicting_words(["sleeveless", "long-sleeved", "top"]) == ["sleeveless", "long-sleeved"]
+    assert lexicon.conflicting_words(["floor-length", "mini skirt"]) == ["floor-length", "mini skirt"]
+    assert lexicon.conflicting_words(["hooded", "long-sleeved", "top"]) == []   # a hooded top is no contradiction
+    assert read_prompt("a hooded long-sleeved knee-length dress").warnings == ()
+    # nonsense and another language: the words it did not know, and the default garment
+    r = read_prompt("xkcd blorp quux")
+    assert r.default_shape and "'blorp'" in r.warnings[0] and "English" in r.warnings[0]
+    r = read_prompt("une robe longue")
+    assert r.default_shape and "'robe'" in r.warnings[0]
+    # a garment named: the prompt itself, no warning
+    r = read_prompt("a red knee-length dress")
+    assert r.shape_prompt == "a red knee-length dress" and r.warnings == ()
+    assert texture_warnings("navy denim") == [] and "plain grey" in texture_warnings("blorp")[0]
 
 
 def test_shape_classes_read_back_the_design_of_fresh_garments():

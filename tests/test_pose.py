@@ -127,3 +127,32 @@ def test_reconstruct_cli_raises_the_arms_and_writes_the_output_in_the_input_pose
     assert main(args[:-2] + ["--pose", "keep", "--out", str(tmp_path / "k.obj")]) == 0
     assert "raised" not in capsys.readouterr().out
     assert _cd(seen["input"], tees[45]) < 1e-6
+
+
+def test_the_leg_stance_is_read_and_turned_about_the_hip_joints():
+    """Trousers read 3-6 degrees out from vertical as the generator makes them; turned 4 degrees further out they
+    read 4 degrees more; turning back returns the garment; skirts, dresses and tops have no legs to read."""
+    from wordrobe_lite.garments import build_garment, pose
+
+    m = build_garment("pants_straight_sides", 0).mesh
+    a = pose.estimate_leg_angle(m)
+    assert 2.0 < a < 7.0
+    wide = pose.set_leg_angle(m.vertices, a, a + 4.0)
+    import trimesh
+
+    b = pose.estimate_leg_angle(trimesh.Trimesh(wide, m.faces, process=False))
+    assert abs(b - a - 4.0) < 0.8
+    # the hems move outward by about 4 degrees over the leg's length, the waist stays
+    top = m.vertices[:, 1] > 0.9
+    assert np.abs(wide[top] - m.vertices[top]).max() < 1e-9
+    low = m.vertices[:, 1] < m.vertices[:, 1].min() + 0.05
+    assert np.mean(np.abs(wide[low, 0]) - np.abs(m.vertices[low, 0])) > 0.03
+    back = pose.set_leg_angle(wide, a + 4.0, a)
+    assert np.abs(back - m.vertices).max() < 5e-3  # the weights move with the vertices: back up to the blend
+    # the crotch seam stretches, it does not tear: no edge grows by more than a centimetre
+    e = m.edges_unique
+    grow = np.linalg.norm(wide[e[:, 0]] - wide[e[:, 1]], axis=1) - m.edges_unique_length
+    assert grow.max() < 0.01
+    for c in ("skirt_2_panels", "dress", "tee", "jacket_hood"):
+        assert pose.estimate_leg_angle(build_garment(c, 0).mesh) is None, c
+    assert pose.leg_pose(m)[0] is not None or abs(a - pose.body_leg_angle()) < pose.MIN_LEG_DELTA_DEG

@@ -48,6 +48,7 @@ import shutil
 import tempfile
 import time
 import unicodedata
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -61,12 +62,12 @@ from . import __version__, fileio
 from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
 from .geometry.mesh import clean, compact
-from .garments.lexicon import prompt_warnings
 from .geometry.topology import boundary_loops, n_components
 from .meshing.cleanup import HOLE_MAX_M, MIN_COMPONENT_SHARE, fair_surface, finish_garment
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
 from .text.embedders.images import load_image, square_resize, to_rgb
+from .text.reading import texture_warnings
 from .texture.export import export_summary, glb_bytes, mtl_text, obj_text
 from .texture.pipeline import resolve_generator, texture_mesh
 from .texture.preview import render_textured
@@ -441,10 +442,13 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
         return time.perf_counter()
 
     t = time.perf_counter()
-    psi = t2g.embed_prompt(req.geometry_prompt) if picture is None else t2g.embed_picture(picture)
-    t = tick("embed", t)
-    code = (t2g.mapping.text_code(psi, prior, req.geometry_prompt) if picture is None
-            else t2g.mapping.image_code(psi, prior))
+    if picture is None:  # the embedding and the mapping in one call (`Text2Garment.prompt_code`)
+        code, psi, reading = t2g.prompt_code(req.geometry_prompt, prior)
+        t = tick("embed", t)
+    else:
+        psi = t2g.embed_picture(picture)
+        t = tick("embed", t)
+        code, reading = t2g.mapping.image_code(psi, prior), None
     z = np.asarray(code.z, np.float64)
     t = tick("map", t)
     decoded = t2g.decode(z, req.resolution)
@@ -454,11 +458,18 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     origin = {"kind": "generate", "title": req.title, "prompt": req.prompt, "geometry_prompt": req.geometry_prompt,
               "sketch": req.sketch, "backend": models.backend, "models": models.identities(),
               "models_load_s": round(load_s, 4), "prior": code.record(t2g.mapping.bank) if t2g.mapping.bank
-              is not None else {"mode": "none", "garments": []}, "warnings": prompt_warnings(req.geometry_prompt)
-              if picture is None else []}
-    res = build_result(geometry, decoded, z, psi, req.texture_prompt, models.generator, origin, seed=req.seed,
-                       resolution=req.resolution, texture_resolution=req.texture_resolution, simplify=simp,
-                       simplify_faces=simplify_faces, timings=timings, picture=picture)
+              is not None else {"mode": "none", "garments": []},
+              "shape": reading.record() if reading is not None else None,
+              "warnings": (list(reading.warnings) if reading is not None else [])
+              # a texture prompt of its own that the procedural texture cannot read (a prompt without colours is
+              # plain grey as documented; one that names no garment says so above)
+              + (texture_warnings(req.texture_prompt) if models.backend == "procedural"
+                 and req.texture_prompt != req.geometry_prompt else [])}
+    with warnings.catch_warnings():  # the texture's fallback is in origin["warnings"], said once, in words
+        warnings.filterwarnings("ignore", message=".*using the fallback texture", category=UserWarning)
+        res = build_result(geometry, decoded, z, psi, req.texture_prompt, models.generator, origin, seed=req.seed,
+                           resolution=req.resolution, texture_resolution=req.texture_resolution, simplify=simp,
+                           simplify_faces=simplify_faces, timings=timings, picture=picture)
     bar.update(1)
     bar.close()
     return res
@@ -492,7 +503,7 @@ def build_result(geometry, decoded, z, psi, texture_prompt: str, generator, orig
         "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
         "timings": timings, "models_load_s": origin["models_load_s"],
     }
-    for key in ("studio", "prior", "warnings"):
+    for key in ("studio", "prior", "shape", "warnings"):
         if key in origin:
             report[key] = origin[key]
     return Result(tex.mesh, tex.texture, z, report, psi=None if psi is None else np.asarray(psi, np.float64),

@@ -267,8 +267,8 @@ class Studio:
         """``(z, psi)`` of a prompt: its text embedding and the mapped latent (cached per prompt)."""
         prompt = check_prompt(prompt)
         if prompt not in self._latents:
-            psi = self.t2g.embed_prompt(prompt)
-            self._latents[prompt] = (np.asarray(self.t2g.mapping.text_code(psi, prompt=prompt).z, np.float64), psi)
+            code, psi, _ = self.t2g.prompt_code(prompt)
+            self._latents[prompt] = (np.asarray(code.z, np.float64), psi)
         return self._latents[prompt]
 
     def _textured_result(self, geometry, decoded, z, psi, texture_prompt: str, timings: dict, simp: dict,
@@ -342,7 +342,8 @@ class Studio:
                            simplify_faces=self.simplify_faces)
             res.report["studio"] = {"operation": "generate", "description": f"generated from {text!r}"}
             self.use(res)
-            return f"generated {text!r}"
+            said = res.report.get("warnings") or []
+            return f"generated {text!r}" + "".join(f"; note: {w}" for w in said)
 
         return self._run("generate", action)
 

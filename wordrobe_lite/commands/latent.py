@@ -7,13 +7,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from ..config import FRAME_PRESETS, POSE_MODES
 from ..fileio import write_npz, write_obj
 from ..garments.io import from_canonical, prepare_mesh
 from ..latent.edit import interpolation_path
-from ..latent.fit import FIT_STEPS, fit_and_decode, fit_code
+from ..latent.fit import FIT_STEPS, fit_code, fit_garment
 from ..latent.space import LatentSpace
 from ..meshing.cleanup import finish_garment, reconstruction_max_hole
 from ..viz.render import gallery
@@ -50,8 +49,10 @@ def add_parser(subparsers) -> None:
         q.add_argument("--units", choices=("auto", "m", "dm", "cm"), default="auto", help="source units")
         q.add_argument("--category", default=None, help="garment category (default: guessed from the name)")
         q.add_argument("--pose", choices=POSE_MODES, default="auto",
-                       help="arm pose of the input: auto raises the sleeves of an A-pose top to the T-pose the "
-                            "latent space knows (and lowers them again in the output), keep leaves them")
+                       help="pose of the input: auto raises the sleeves of an A-pose top to the T-pose the "
+                            "latent space knows (and lowers them again in the output), and reconstruct also tries "
+                            "trousers standing with their feet apart at the body's stance, keeping the closer "
+                            "result; keep leaves both")
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it, fit the code "
@@ -165,20 +166,29 @@ def _reconstruct(args) -> int:
     mesh, report = _load_mesh(args.mesh, args, with_report=True)  # a mesh that is no garment fails before the model loads
     space = _space(args)
     if args.refine > 0:  # fit, and fit on while the mesh has more pieces than the input (latent.fit.fit_and_decode)
-        fitted = fit_and_decode(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
-                                level=args.level, progress=True, align=args.align == "similarity")
+        garment = fit_garment(space, mesh, steps=args.refine, resolution=args.resolution, seed=args.seed,
+                              level=args.level, progress=True, align=args.align == "similarity",
+                              legs=args.pose == "auto")
+        fitted = garment.fitted
         for k, r in enumerate(fitted.rounds):
             _print_check(r["check"], start="encoder's" if k == 0 else "previous")
             if k or r["parts"] > fitted.want:
                 print(f"fit round {k + 1}: the decoded mesh has {r['parts']} piece(s), the input {fitted.want}"
                       + ("" if r["kept"] else "; not taken"))
-        rec = _nonempty(fitted.mesh, out, args)
+        _nonempty(fitted.mesh, out, args)
         if not fitted.align.is_identity():
             a = fitted.align.record()
             print(f"aligned to the model's body: scale {a['scale']:.3f}, shift "
                   f"({', '.join(f'{100 * x:+.1f}' for x in a['shift_m'])}) cm (--align none keeps the garment as "
                   "placed)")
-            rec = trimesh.Trimesh(fitted.align.to_input(rec.vertices), rec.faces, process=False)
+        if garment.legs is not None:
+            g = garment.legs
+            print(f"legs stand {g['read_deg']:.1f} deg out, the body's {g['body_deg']:.1f}: "
+                  + ("fitted with the legs turned to the body's stance and turned back"
+                     if g["turned"] else "fitted as they stand") + f" (distance to the input "
+                  f"{g['chamfer_mm']['as_given']:.1f} mm as they stand, {g['chamfer_mm']['turned']:.1f} mm turned; "
+                  "--pose keep tries only the first)")
+        rec = garment.mesh
     else:
         rec = _decode(space, _code(space, mesh, args), out, args)
     if not args.raw:  # specks dropped, pinholes closed (never one as long as the input's shortest opening), faired

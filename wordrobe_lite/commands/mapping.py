@@ -23,7 +23,6 @@ from ..config import (
     MappingConfig,
 )
 from ..garments.io import prepare_mesh
-from ..garments.lexicon import prompt_warnings
 from ..latent.directions import parse_edit, phrase_list
 from ..latent.fit import FIT_STEPS, fit_code
 from ..meshing.cleanup import finish_garment
@@ -294,10 +293,9 @@ def _generate(args, kind: str) -> int:
     _threads(args.threads)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
     if kind == "text":
-        psi = t2g.embed_prompt(prompt)
-        code = t2g.mapping.text_code(psi, prompt=prompt)
+        code, psi, reading = t2g.prompt_code(prompt)
         z = code.z
-        for w in prompt_warnings(prompt):
+        for w in reading.warnings:
             print(f"warning: {w}")
         record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution),
                             prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)

@@ -639,14 +639,17 @@ def unsupported_words(prompt: str) -> list[str]:
     return out
 
 
-def prompt_warnings(prompt: str) -> list[str]:
-    """What ``wordrobe generate`` warns about a prompt: words of things our categories cannot make (each with the
-    nearest garment, `unsupported_words`), or no garment word the lexicon knows (the nearest captions decide)."""
-    out = unsupported_words(prompt)
-    if not out and not any(word(t).part == "noun" for t in find_words(prompt)):
-        out.append("the prompt names no garment the lexicon knows (a dress, trousers, a hoodie, ...); the garment "
-                   "comes from the training captions nearest to its words")
-    return out
+def conflicting_words(texts) -> list[str]:
+    """The first two of ``texts`` (lexicon entries) that ask for different values of one attribute ("sleeveless"
+    and "long-sleeved", "floor-length" and "mini skirt"); empty when none do.  Words that only name categories
+    ("a hooded top") are not contradictions: the prior finds the nearest garment."""
+    texts = list(dict.fromkeys(texts))
+    for i, a in enumerate(texts):
+        for b in texts[i + 1:]:
+            na, nb = word(a).needs, word(b).needs
+            if any(set(na[k]).isdisjoint(nb[k]) for k in set(na) & set(nb)):
+                return [a, b]
+    return []
 
 
 def expected(texts: list[str]) -> dict:

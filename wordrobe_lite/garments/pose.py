@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.mesh import face_areas
+from ..geometry.mesh import face_areas, sample_surface
 from ..geometry.topology import boundary_loops
-from .body import body_sdf
+from .body import body_sdf, leg_points
 from .fields import tapered_capsule
 from .frame import frame
 
@@ -241,3 +241,99 @@ def lower_arms(vertices, angle_deg: float, fr=None) -> np.ndarray:
     """A T-pose garment's vertices with the sleeves lowered to ``angle_deg`` (the inverse of `raise_arms`, up to
     the blend at the shoulder)."""
     return set_arm_angle(vertices, 0.0, angle_deg, fr)
+
+
+# ------------------------------------------------------------------------------------------------------ legs
+#: The stance of the legs: trousers made for a body standing with its feet apart (MakeHuman's, about 6.5 degrees
+#: out from vertical) have their legs where no training garment has any (the canonical body's legs splay 1.9
+#: degrees, `garments.body.LEG_SPLAY`).  Legs read within this many degrees of the body's are left as they are.
+MIN_LEG_DELTA_DEG = 1.5
+#: Leg stances beyond this (degrees out from vertical) are not trousers standing on a body: nothing is turned.
+MAX_LEG_ANGLE_DEG = 20.0
+#: The leg weight goes from 0 at the hip joints' height to 1 this far (m) below them (smoothstep), and changes
+#: side over this half-width (m) around the mid-plane (tanh), so the crotch seam moves without tearing.
+LEG_BLEND, LEG_SIDE_BLEND = 0.15, 0.02
+#: Leg centres are measured in slices from this far (m) above the hem to this far below the crotch.
+LEG_HEM_MARGIN, LEG_CROTCH_MARGIN = 0.03, 0.08
+#: Fewer than this many slices with two leg tubes: no legs to read.
+MIN_LEG_SLICES = 4
+
+
+def body_leg_angle(fr=None) -> float:
+    """The canonical body's leg axis, degrees out from vertical (hip joint -> knee, `garments.body.leg_points`)."""
+    hip, knee, _ = leg_points(frame() if fr is None else fr, 1)
+    return float(np.degrees(np.arctan2(knee[0] - hip[0], hip[1] - knee[1])))
+
+
+def _hip_pivot_y(fr) -> float:
+    return float(leg_points(fr, 1)[0][1])
+
+
+def estimate_leg_angle(mesh, fr=None, samples: int = 40_000) -> float | None:
+    """How far the legs of a garment stand out from vertical, in degrees (the mean of both legs), or None when the
+    mesh has no two separate legs (a skirt, a dress, a top) or they are too short to read.
+
+    In slices 2 cm apart from just above the hem to below the crotch, each leg's centre is the mean x of the surface
+    on its side of the mid-plane (a tube's samples are centred on its axis); a line through the centres gives the
+    angle.  ``mesh`` is in the canonical frame."""
+    fr = frame() if fr is None else fr
+    if len(mesh.faces) == 0:
+        return None
+    p = sample_surface(mesh, int(samples), 0)[0]
+    lo = float(p[:, 1].min())
+    top = min(_hip_pivot_y(fr), float(p[:, 1].max())) - LEG_CROTCH_MARGIN
+    ys, cs = [], {-1: [], 1: []}
+    for y in np.arange(lo + LEG_HEM_MARGIN, top, 0.02):
+        s = p[np.abs(p[:, 1] - y) < 0.01]
+        if len(s) < 40 or (np.abs(s[:, 0]) < 0.01).sum() > 2:  # cloth across the mid-plane: no two legs here
+            continue
+        ys.append(y)
+        for side in (-1, 1):
+            cs[side].append(float(np.abs(s[side * s[:, 0] > 0, 0]).mean()) if (side * s[:, 0] > 0).any() else np.nan)
+    if len(ys) < MIN_LEG_SLICES:
+        return None
+    ys = np.asarray(ys)
+    angles = []
+    for side in (-1, 1):
+        c = np.asarray(cs[side])
+        ok = np.isfinite(c)
+        if ok.sum() < MIN_LEG_SLICES:
+            return None
+        slope = np.polyfit(ys[ok], c[ok], 1)[0]  # d|x|/dy: negative when the feet stand apart
+        angles.append(float(np.degrees(np.arctan(-slope))))
+    return float(np.mean(angles))
+
+
+def set_leg_angle(vertices, from_deg: float, to_deg: float, fr=None) -> np.ndarray:
+    """Vertices ``(N, 3)`` with the legs turned about the hip joints (the z axis through them) from a stance of
+    ``from_deg`` to ``to_deg`` out from vertical: each vertex by the angle times its leg weight (`LEG_BLEND`,
+    `LEG_SIDE_BLEND`), the skinning of a hip joint."""
+    fr = frame() if fr is None else fr
+    p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    pivot_y = _hip_pivot_y(fr)
+    t = np.clip((pivot_y - p[:, 1]) / LEG_BLEND, 0.0, 1.0)
+    side = np.tanh(p[:, 0] / LEG_SIDE_BLEND)
+    # turning a left (+X) leg outward is a counter-clockwise turn about +Z through its hip joint
+    theta = np.radians(float(to_deg) - float(from_deg)) * t * t * (3 - 2 * t) * side
+    pivot_x = np.sign(p[:, 0]) * fr.leg_offset_x
+    rx, ry = p[:, 0] - pivot_x, p[:, 1] - pivot_y
+    c, s = np.cos(theta), np.sin(theta)
+    out = p.copy()
+    out[:, 0] = pivot_x + c * rx - s * ry
+    out[:, 1] = pivot_y + s * rx + c * ry
+    return out
+
+
+def leg_pose(mesh, fr=None) -> tuple[float | None, str]:
+    """``(angle, how)``: the legs' stance when it should be turned to the body's (`estimate_leg_angle`), else None
+    with the reason."""
+    fr = frame() if fr is None else fr
+    angle = estimate_leg_angle(mesh, fr)
+    if angle is None:
+        return None, "no two legs found"
+    target = body_leg_angle(fr)
+    if abs(angle - target) < MIN_LEG_DELTA_DEG:
+        return None, f"legs kept: they stand {angle:.1f} deg out, the body's {target:.1f}"
+    if not -5.0 < angle < MAX_LEG_ANGLE_DEG:
+        return None, f"legs kept: a stance of {angle:.1f} deg out is no body's"
+    return angle, f"legs turned from {angle:.1f} to the body's {target:.1f} deg out from vertical"

@@ -15,6 +15,12 @@ than the canonical one, and a bounding-box placement leaves collars and waists c
 the fit also finds a similarity (one scale, a shift) that carries the garment into the model's frame, optimised
 with the code through the same loss (the registration step of model-based fitting, as in DeepSDF's and
 DrapeNet's inference, here with an explicit pose); the decoded garment is carried back by its inverse.
+
+Trousers made for a body standing with its feet apart (MakeHuman's) have their legs where no training garment has
+any, and the fit melts them.  `fit_garment` also tries the garment with its legs turned about the hip joints to the
+canonical body's stance (`garments.pose.set_leg_angle`), carries that reconstruction back to the input's stance,
+and keeps whichever of the two lies closer to the input: the choice is made by the garment itself, so garments
+already standing like the training ones (the procedural trousers, 3-6 degrees out) keep their own stance.
 """
 from __future__ import annotations
 
@@ -23,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 import trimesh
+from scipy.spatial import cKDTree
 from tqdm.auto import tqdm
 
 from ..data.udf import UDF_CLIP, sample_udf
@@ -31,6 +38,7 @@ from ..geometry.mesh import sample_surface, to_network_mesh
 from ..geometry.metrics import chamfer_points
 from ..geometry.topology import major_parts
 from ..geometry.udf import unsigned_distance
+from ..garments.pose import body_leg_angle, leg_pose, set_leg_angle
 from .losses import dist_loss
 from .models import udf_and_grad
 
@@ -309,3 +317,51 @@ def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, s
         if parts <= current:
             z, rec, current = res.code, cand, parts
     return FittedMesh(z, rec, history, want, sim)
+
+
+#: Points sampled on each surface to compare the stance candidates of `fit_garment` (mean L1 both ways).
+STANCE_CHECK_POINTS = 10_000
+
+
+class GarmentFit(NamedTuple):
+    """What `fit_garment` returns: the kept `FittedMesh` (in the model's frame and the stance it was fitted in),
+    the decoded garment carried back onto the input (``mesh``: its place, size and leg stance), and ``legs``: None
+    when the garment has no legs to turn, else ``{"read_deg", "body_deg", "turned", "how", "chamfer_mm"}`` (the
+    input's stance, the body's, whether the turned fit was kept, and each candidate's distance to the input)."""
+
+    fitted: FittedMesh
+    mesh: object
+    legs: dict | None = None
+
+
+def _l1_mm(a, b, n: int = STANCE_CHECK_POINTS) -> float:
+    pa, pb = sample_surface(a, n, 0)[0], sample_surface(b, n, 1)[0]
+    return float(500.0 * (cKDTree(pb).query(pa)[0].mean() + cKDTree(pa).query(pb)[0].mean()))
+
+
+def fit_garment(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0, level: str | None = None,
+                progress: bool = False, align: bool = False, legs: bool = True) -> GarmentFit:
+    """`fit_and_decode` of a garment in the canonical frame, with the leg stance chosen (module docstring) when
+    ``legs`` and the garment's legs stand apart from the body's (`garments.pose.leg_pose`): both fits are decoded
+    and the one closer to the input is kept (about twice the time for such trousers and jumpsuits)."""
+    def carried_back(fitted, read, target):
+        v = fitted.align.to_input(fitted.mesh.vertices)
+        if read is not None:
+            v = set_leg_angle(v, target, read)
+        return trimesh.Trimesh(v, np.asarray(fitted.mesh.faces), process=False)
+
+    first = fit_and_decode(space, mesh, steps=steps, resolution=resolution, seed=seed, level=level,
+                           progress=progress, align=align)
+    read, how = leg_pose(mesh) if legs else (None, "not tried")
+    if read is None or not len(first.mesh.faces):
+        return GarmentFit(first, carried_back(first, None, None), None)
+    target = body_leg_angle()
+    turned_input = trimesh.Trimesh(set_leg_angle(mesh.vertices, read, target), np.asarray(mesh.faces), process=False)
+    second = fit_and_decode(space, turned_input, steps=steps, resolution=resolution, seed=seed, level=level,
+                            progress=progress, align=align)
+    a, b = carried_back(first, None, None), carried_back(second, read, target) if len(second.mesh.faces) else None
+    da, db = _l1_mm(a, mesh), (_l1_mm(b, mesh) if b is not None else float("inf"))
+    turned = db < da
+    record = {"read_deg": round(float(read), 2), "body_deg": round(float(target), 2), "turned": bool(turned),
+              "how": how, "chamfer_mm": {"as_given": round(da, 2), "turned": round(db, 2)}}
+    return GarmentFit(second, b, record) if turned else GarmentFit(first, a, record)

@@ -31,14 +31,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import trimesh
 
 from ..geometry.mesh import from_network_mesh, sample_surface, to_network_mesh
 from ..geometry.topology import drop_small_parts
 from ..meshing import extract_mesh
 from .checkpoint import DEFAULT_ASSET, config_from_dict, read_model
 from .edit import covariance_eigen
-from .fit import FIT_STEPS, fit_and_decode, fit_code
+from .fit import FIT_STEPS, fit_code, fit_garment
 from .models import GarmentUDF, logits_to_udf
 
 #: Queries per decoder call when decoding: a (4096, width) activation stays in the CPU caches, which made meshing
@@ -164,17 +163,16 @@ class LatentSpace:
         return fit_code(self, mesh, steps=steps, seed=seed, level=level, progress=progress, guard=guard).code
 
     def reconstruct(self, mesh, resolution: int = 128, seed: int = 0, level: str | None = None, refine: int = 0,
-                    align: bool = False):
+                    align: bool = False, legs: bool = False):
         """Encode then decode a garment mesh (canonical metres in and out); ``refine`` > 0 fits the code first
         (that many steps, and more while the decoded mesh has more pieces than the input: `fit.fit_and_decode`);
         ``align`` (with ``refine``) also fits a similarity onto the model's body, and the mesh comes back in the
-        input's place.  The mesh is MeshUDF's (`wordrobe reconstruct` also applies `meshing.cleanup.finish_garment`)."""
+        input's place; ``legs`` (with ``refine``) also tries trousers at the body's leg stance (`fit.fit_garment`,
+        as `wordrobe reconstruct` does).  The mesh is MeshUDF's (`wordrobe reconstruct` also applies
+        `meshing.cleanup.finish_garment`)."""
         if refine:
-            fitted = fit_and_decode(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level,
-                                    align=align)
-            m = fitted.mesh
-            return m if fitted.align.is_identity() else trimesh.Trimesh(fitted.align.to_input(m.vertices), m.faces,
-                                                                        process=False)
+            return fit_garment(self, mesh, steps=int(refine), resolution=resolution, seed=seed, level=level,
+                               align=align, legs=legs).mesh
         return self.decode(self.encode(mesh, seed), resolution, level)
 
     # ------------------------------------------------------------------------------------------- explore

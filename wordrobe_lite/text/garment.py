@@ -38,6 +38,7 @@ from .embedders.base import check_identity
 from .embedders.factory import load_embedder
 from .embedders.images import square_resize, to_rgb
 from .map_net import check_latent, latent_identity
+from .reading import read_prompt
 from .mapping import load_mapping
 from .embedders.renders import BODY_CENTRE, BODY_HALF, render_maps
 
@@ -91,10 +92,18 @@ class Text2Garment:
         """ψ (D,): the image embedding of a picture (array, PIL image or path)."""
         return np.asarray(self.embedder.embed_image([image]), np.float64)[0]
 
+    def prompt_code(self, prompt: str, prior: str | None = None):
+        """``(code, psi, reading)`` of a prompt: `wordrobe_lite.text.reading.read_prompt` decides the text the shape
+        is made from (the prompt, or the default garment when it names none), whose text embedding ``psi`` goes
+        through ``MLP_map`` and the mapping's prior (``code``, a `wordrobe_lite.text.prior` result)."""
+        reading = read_prompt(prompt)
+        psi = self.embed_prompt(reading.shape_prompt)
+        return self.mapping.text_code(psi, prior, reading.shape_prompt), psi, reading
+
     def latent_from_text(self, prompt: str) -> np.ndarray:
-        """The latent (L,) of a prompt: its text embedding through ``MLP_map`` and the mapping's prior
-        (`wordrobe_lite.text.prior`; the shipped mapping retrieves training garments by their captions)."""
-        return self.mapping.text_code(self.embed_prompt(prompt), prompt=check_prompt(prompt)).z
+        """The latent (L,) of a prompt (`prompt_code`): its text embedding through ``MLP_map`` and the mapping's
+        prior (`wordrobe_lite.text.prior`; the shipped mapping retrieves training garments by their captions)."""
+        return self.prompt_code(prompt)[0].z
 
     def latent_from_image(self, image) -> np.ndarray:
         """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``, moved
