@@ -77,7 +77,7 @@ def test_fairing_removes_bumps_without_shrinking_or_moving_the_openings():
 
 def test_finish_garment_closes_pinholes_keeps_openings_and_small_real_openings():
     from wordrobe_lite.geometry.surface import loop_lengths
-    from wordrobe_lite.meshing.cleanup import HOLE_MAX_M, finish_garment, reconstruction_max_hole
+    from wordrobe_lite.meshing.cleanup import RECONSTRUCTION_HOLE_MAX_M, finish_garment, reconstruction_max_hole
 
     tube = _tube(sections=160, rings=60)
     c = tube.triangles_center
@@ -89,7 +89,7 @@ def test_finish_garment_closes_pinholes_keeps_openings_and_small_real_openings()
     assert info["holes_filled"] == 1 and info["components_dropped"] == 1 and len(loop_lengths(out)) == 2
     # a garment whose own shortest opening is 21 cm: its reconstruction's 21 cm loops are openings, not pinholes
     small = reconstruction_max_hole(trimesh.Trimesh(tube.vertices, tube.faces[~hole], process=False))
-    assert small < 0.21 and reconstruction_max_hole(tube) == HOLE_MAX_M
+    assert small < 0.21 and reconstruction_max_hole(tube) == RECONSTRUCTION_HOLE_MAX_M
     kept, info = finish_garment(punched, max_hole=small)
     assert info["holes_filled"] == 0 and len(loop_lengths(kept)) == 3
 

@@ -63,7 +63,7 @@ from .config import TextureConfig
 from .fileio import json_bytes, npz_bytes, png_bytes
 from .geometry.mesh import clean, compact
 from .geometry.topology import boundary_loops, n_components
-from .meshing.cleanup import HOLE_MAX_M, MIN_COMPONENT_SHARE, fair_surface, finish_garment
+from .meshing.cleanup import DECIMATED_FAIR_ITERATIONS, HOLE_MAX_M, MIN_COMPONENT_SHARE, fair_surface, finish_garment
 from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
 from .text.embedders.images import load_image, square_resize, to_rgb
@@ -231,7 +231,7 @@ def prepare_geometry(mesh, max_faces: int | None = SIMPLIFY_FACES, min_share: fl
         v, f = fast_simplification.simplify(v, f.astype(np.int32), target_count=int(max_faces),
                                             preserve_border=True)
         v, f = compact(np.asarray(v, np.float64), np.asarray(f, np.int64))
-    out = fair_surface(clean(trimesh.Trimesh(v, f, process=False), height=1e-10))
+    out = fair_surface(clean(trimesh.Trimesh(v, f, process=False), height=1e-10), DECIMATED_FAIR_ITERATIONS)
     info["faces"] = int(len(out.faces))
     return out, info
 

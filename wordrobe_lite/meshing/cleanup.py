@@ -35,10 +35,19 @@ MIN_COMPONENT_SHARE = 0.005
 #: ... boundary loops shorter than this (metres) are pinholes and are closed: the shortest real opening of the
 #: procedural training garments (a jumpsuit's sleeve end) is 0.35 m ...
 HOLE_MAX_M = 0.3
+#: A reconstruction knows its input's openings, so it may close longer loops, up to this (metres) and never one as
+#: long as 0.8 of the input's shortest opening (`reconstruction_max_hole`): on seeds 960000..960018 it brought the
+#: loops to the ground truth's on 11 garments instead of 9 (seeds 980000..: 11 either way).
+RECONSTRUCTION_HOLE_MAX_M = 0.4
 #: ... and the surface is faired by this many Taubin passes (lambda 0.5, mu -0.53).  On 19 fresh procedural
 #: garments reconstructed at 128^3 (seeds 960000..960018) 10 passes raised the normal consistency with the ground
-#: truth from 0.940 to 0.953 and left the chamfer distance as it was (8.81 -> 8.80 mm); 20 passes add 0.002.
-FAIR_ITERATIONS = 10
+#: truth from 0.940 to 0.953 and left the chamfer distance as it was (8.81 -> 8.80 mm); 40 passes reach 0.956 and
+#: 9.74 mm (10: 9.80 with the longer holes closed), and on seeds 980000.. 0.947 -> 0.951 and 10.91 -> 10.86 mm: the
+#: network's bumps are a few edges wide, the folds of the cloth wider.  80 passes add 0.001.
+FAIR_ITERATIONS = 40
+#: A decimated mesh (`generation.prepare_geometry`: about 6,000 faces, edges 1.6x as long) is faired by fewer
+#: passes: a pass smooths over about one edge, so 10 of them reach about as far as 40 on the full mesh.
+DECIMATED_FAIR_ITERATIONS = 10
 FAIR_LAMBDA, FAIR_MU = 0.5, -0.53
 
 
@@ -163,7 +172,8 @@ def finish_garment(mesh, max_hole: float = HOLE_MAX_M, min_share: float = MIN_CO
 
 
 def reconstruction_max_hole(garment, share: float = 0.8) -> float:
-    """The longest pinhole `finish_garment` may close in a reconstruction of ``garment``: `HOLE_MAX_M`, or less
-    than ``share`` of the garment's shortest opening when that is shorter (a small real opening is never closed)."""
+    """The longest pinhole `finish_garment` may close in a reconstruction of ``garment``:
+    `RECONSTRUCTION_HOLE_MAX_M`, or less than ``share`` of the garment's shortest opening when that is shorter (a
+    small real opening is never closed)."""
     lengths = loop_lengths(garment)
-    return min(HOLE_MAX_M, share * min(lengths)) if lengths else HOLE_MAX_M
+    return min(RECONSTRUCTION_HOLE_MAX_M, share * min(lengths)) if lengths else HOLE_MAX_M
