@@ -289,18 +289,18 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
 
 def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0,
                    level: str | None = None, progress: bool = False,
-                   rounds: int = FIT_PIECE_ROUNDS, align: bool = False) -> FittedMesh:
+                   rounds: int = FIT_PIECE_ROUNDS, align: bool = False, z0=None) -> FittedMesh:
     """Fit the code of ``mesh`` (`fit_code`, ``steps`` steps, surface check on), decode it at ``resolution``, and
     while the decoded mesh has more pieces than ``mesh`` (`topology.major_parts`: over 1 % of the area) fit on from
     that code for another ``steps`` steps, at most ``rounds`` times; a round's code is taken when its mesh has no
     more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  ``align``: the first round also fits
     a `Similarity` into the model's frame (`fit_code`), and later rounds fit the code alone on the garment carried
-    by it.  Deterministic for a given ``seed``.
+    by it.  ``z0``: the first round's starting code (default: the encoder's).  Deterministic for a given ``seed``.
     """
     if int(rounds) < 0:
         raise ValueError(f"rounds must be >= 0, got {rounds}")
     want = major_parts(mesh)
-    res = fit_code(space, mesh, steps=steps, seed=seed, level=level, progress=progress, align=align)
+    res = fit_code(space, mesh, z0=z0, steps=steps, seed=seed, level=level, progress=progress, align=align)
     sim = res.align
     if not sim.is_identity():
         mesh = trimesh.Trimesh(sim.to_model(mesh.vertices), np.asarray(mesh.faces), process=False)
@@ -323,6 +323,7 @@ def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, s
 STANCE_CHECK_POINTS = 10_000
 
 
+
 class GarmentFit(NamedTuple):
     """What `fit_garment` returns: the kept `FittedMesh` (in the model's frame and the stance it was fitted in),
     the decoded garment carried back onto the input (``mesh``: its place, size and leg stance), and ``legs``: None
@@ -343,7 +344,8 @@ def fit_garment(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed
                 progress: bool = False, align: bool = False, legs: bool = True) -> GarmentFit:
     """`fit_and_decode` of a garment in the canonical frame, with the leg stance chosen (module docstring) when
     ``legs`` and the garment's legs stand apart from the body's (`garments.pose.leg_pose`): both fits are decoded
-    and the one closer to the input is kept (about twice the time for such trousers and jumpsuits)."""
+    and the one closer to the input is kept (about twice the time for such trousers and jumpsuits: 9-10 s on 2
+    cores)."""
     def carried_back(fitted, read, target):
         v = fitted.align.to_input(fitted.mesh.vertices)
         if read is not None:
@@ -357,6 +359,8 @@ def fit_garment(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed
         return GarmentFit(first, carried_back(first, None, None), None)
     target = body_leg_angle()
     turned_input = trimesh.Trimesh(set_leg_angle(mesh.vertices, read, target), np.asarray(mesh.faces), process=False)
+    # a full fit from the encoder's code: one started from the first fit's code for half the steps saved 1.5 s but
+    # lost 0.1 mm on the held-out real set's mean (19.5 against 19.4 mm)
     second = fit_and_decode(space, turned_input, steps=steps, resolution=resolution, seed=seed, level=level,
                             progress=progress, align=align)
     a, b = carried_back(first, None, None), carried_back(second, read, target) if len(second.mesh.faces) else None
