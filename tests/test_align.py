@@ -93,8 +93,8 @@ def test_a_reconstructed_garment_has_its_openings_and_its_normals(space):
 
 def test_trousers_standing_apart_are_fitted_at_the_body_stance_and_turned_back(space, real_garments_dir):
     """The real A-pose trousers of ``shared/real_garments`` stand 7.4 degrees out where the body's legs stand 1.9:
-    fitted as they stand they melt (27.8 mm before the stance was tried); `fit_garment` also fits them at the body's
-    stance, turns the result back, and keeps it (bound 23 mm)."""
+    fitted as they stand they melt (27.8 mm before the stance was tried); `fit_garment` finds the body's stance closer,
+    fits the garment in it and turns the result back (bound 23 mm)."""
     from wordrobe_lite.garments.io import prepare_mesh
     from wordrobe_lite.latent.fit import fit_garment
 

@@ -51,8 +51,8 @@ def add_parser(subparsers) -> None:
         q.add_argument("--pose", choices=POSE_MODES, default="auto",
                        help="pose of the input: auto raises the sleeves of an A-pose top to the T-pose the "
                             "latent space knows (and lowers them again in the output), and reconstruct also tries "
-                            "trousers standing with their feet apart at the body's stance, keeping the closer "
-                            "result; keep leaves both")
+                            "trousers standing with their feet apart at the body's stance, fitting the stance "
+                            "closer to the input; keep leaves both")
 
     r = subparsers.add_parser("reconstruct", help="encode a garment mesh and decode it with the latent space",
                               description="Align a garment mesh to the canonical frame, encode it, fit the code "
@@ -185,9 +185,9 @@ def _reconstruct(args) -> int:
             g = garment.legs
             print(f"legs stand {g['read_deg']:.1f} deg out, the body's {g['body_deg']:.1f}: "
                   + ("fitted with the legs turned to the body's stance and turned back"
-                     if g["turned"] else "fitted as they stand") + f" (distance to the input "
-                  f"{g['chamfer_mm']['as_given']:.1f} mm as they stand, {g['chamfer_mm']['turned']:.1f} mm turned; "
-                  "--pose keep tries only the first)")
+                     if g["turned"] else "fitted as they stand") + f" (the encoder's code {g['chamfer_mm']['as_given']:.1f} "
+                  f"mm from the input as they stand, {g['chamfer_mm']['turned']:.1f} mm turned; --pose keep tries only "
+                  "the first)")
         rec = garment.mesh
     else:
         rec = _decode(space, _code(space, mesh, args), out, args)

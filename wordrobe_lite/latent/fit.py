@@ -17,10 +17,10 @@ with the code through the same loss (the registration step of model-based fittin
 DrapeNet's inference, here with an explicit pose); the decoded garment is carried back by its inverse.
 
 Trousers made for a body standing with its feet apart (MakeHuman's) have their legs where no training garment has
-any, and the fit melts them.  `fit_garment` also tries the garment with its legs turned about the hip joints to the
-canonical body's stance (`garments.pose.set_leg_angle`), carries that reconstruction back to the input's stance,
-and keeps whichever of the two lies closer to the input: the choice is made by the garment itself, so garments
-already standing like the training ones (the procedural trousers, 3-6 degrees out) keep their own stance.
+any, and the fit melts them.  `fit_garment` also reconstructs the garment (the encoder's code, coarsely) with its legs
+turned about the hip joints to the canonical body's stance (`garments.pose.set_leg_angle`), carries that back to the
+input's stance, and fits whichever stance lies closer to the input: the choice is made by the garment itself, so
+garments already standing like the training ones (the procedural trousers, 3-6 degrees out) keep their own stance.
 """
 from __future__ import annotations
 
@@ -319,16 +319,21 @@ def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, s
     return FittedMesh(z, rec, history, want, sim)
 
 
-#: Points sampled on each surface to compare the stance candidates of `fit_garment` (mean L1 both ways).
+#: Points sampled on each surface to compare the stance candidates of `fit_garment` (mean L1 both ways), and the
+#: resolution the candidates' encoder codes are decoded at for it.  Judged by the encoder's codes at 64^3, the
+#: choice agreed with the one made by fitting and decoding both at 128^3 on the real A-pose trousers of
+#: ``shared/real_garments`` (turned) and six fresh procedural trousers and jumpsuits (as they stand), at a tenth of
+#: the cost.
 STANCE_CHECK_POINTS = 10_000
-
+STANCE_RESOLUTION = 64
 
 
 class GarmentFit(NamedTuple):
-    """What `fit_garment` returns: the kept `FittedMesh` (in the model's frame and the stance it was fitted in),
-    the decoded garment carried back onto the input (``mesh``: its place, size and leg stance), and ``legs``: None
-    when the garment has no legs to turn, else ``{"read_deg", "body_deg", "turned", "how", "chamfer_mm"}`` (the
-    input's stance, the body's, whether the turned fit was kept, and each candidate's distance to the input)."""
+    """What `fit_garment` returns: the `FittedMesh` (in the model's frame and the stance it was fitted in), the
+    decoded garment carried back onto the input (``mesh``: its place, size and leg stance), and ``legs``: None when
+    the garment has no legs to turn, else ``{"read_deg", "body_deg", "turned", "how", "chamfer_mm"}`` (the input's
+    stance, the body's, whether the garment was fitted turned, and each stance's distance to the input as the
+    encoder's code decodes it at `STANCE_RESOLUTION`)."""
 
     fitted: FittedMesh
     mesh: object
@@ -342,30 +347,28 @@ def _l1_mm(a, b, n: int = STANCE_CHECK_POINTS) -> float:
 
 def fit_garment(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0, level: str | None = None,
                 progress: bool = False, align: bool = False, legs: bool = True) -> GarmentFit:
-    """`fit_and_decode` of a garment in the canonical frame, with the leg stance chosen (module docstring) when
-    ``legs`` and the garment's legs stand apart from the body's (`garments.pose.leg_pose`): both fits are decoded
-    and the one closer to the input is kept (about twice the time for such trousers and jumpsuits: 9-10 s on 2
-    cores)."""
-    def carried_back(fitted, read, target):
-        v = fitted.align.to_input(fitted.mesh.vertices)
-        if read is not None:
-            v = set_leg_angle(v, target, read)
-        return trimesh.Trimesh(v, np.asarray(fitted.mesh.faces), process=False)
-
-    first = fit_and_decode(space, mesh, steps=steps, resolution=resolution, seed=seed, level=level,
-                           progress=progress, align=align)
+    """`fit_and_decode` of a garment in the canonical frame, with the leg stance chosen first (module docstring)
+    when ``legs`` and the garment's legs stand apart from the body's (`garments.pose.leg_pose`): the encoder's codes
+    of the garment as it stands and turned to the body's stance are decoded at `STANCE_RESOLUTION`, the one closer
+    to the input (turned back) wins, and only that stance is fitted."""
     read, how = leg_pose(mesh) if legs else (None, "not tried")
-    if read is None or not len(first.mesh.faces):
-        return GarmentFit(first, carried_back(first, None, None), None)
-    target = body_leg_angle()
-    turned_input = trimesh.Trimesh(set_leg_angle(mesh.vertices, read, target), np.asarray(mesh.faces), process=False)
-    # a full fit from the encoder's code: one started from the first fit's code for half the steps saved 1.5 s but
-    # lost 0.1 mm on the held-out real set's mean (19.5 against 19.4 mm)
-    second = fit_and_decode(space, turned_input, steps=steps, resolution=resolution, seed=seed, level=level,
+    record, fit_mesh, target = None, mesh, None
+    if read is not None:
+        target = body_leg_angle()
+        turned_input = trimesh.Trimesh(set_leg_angle(mesh.vertices, read, target), np.asarray(mesh.faces),
+                                       process=False)
+        quick = [space.decode(space.encode(m, seed), STANCE_RESOLUTION, level) for m in (mesh, turned_input)]
+        da = _l1_mm(quick[0], mesh) if len(quick[0].faces) else float("inf")
+        back = trimesh.Trimesh(set_leg_angle(quick[1].vertices, target, read), quick[1].faces, process=False)
+        db = _l1_mm(back, mesh) if len(quick[1].faces) else float("inf")
+        turned = bool(db < da)
+        record = {"read_deg": round(float(read), 2), "body_deg": round(float(target), 2), "turned": turned,
+                  "how": how, "chamfer_mm": {"as_given": round(da, 2), "turned": round(db, 2)}}
+        if turned:
+            fit_mesh = turned_input
+    fitted = fit_and_decode(space, fit_mesh, steps=steps, resolution=resolution, seed=seed, level=level,
                             progress=progress, align=align)
-    a, b = carried_back(first, None, None), carried_back(second, read, target) if len(second.mesh.faces) else None
-    da, db = _l1_mm(a, mesh), (_l1_mm(b, mesh) if b is not None else float("inf"))
-    turned = db < da
-    record = {"read_deg": round(float(read), 2), "body_deg": round(float(target), 2), "turned": bool(turned),
-              "how": how, "chamfer_mm": {"as_given": round(da, 2), "turned": round(db, 2)}}
-    return GarmentFit(second, b, record) if turned else GarmentFit(first, a, record)
+    v = fitted.align.to_input(fitted.mesh.vertices)
+    if record is not None and record["turned"]:
+        v = set_leg_angle(v, target, read)
+    return GarmentFit(fitted, trimesh.Trimesh(v, np.asarray(fitted.mesh.faces), process=False), record)
