@@ -29,7 +29,6 @@ from typing import NamedTuple
 import numpy as np
 import torch
 import trimesh
-from scipy.spatial import cKDTree
 from tqdm.auto import tqdm
 
 from ..data.udf import UDF_CLIP, sample_udf
@@ -342,7 +341,7 @@ class GarmentFit(NamedTuple):
 
 def _l1_mm(a, b, n: int = STANCE_CHECK_POINTS) -> float:
     pa, pb = sample_surface(a, n, 0)[0], sample_surface(b, n, 1)[0]
-    return float(500.0 * (cKDTree(pb).query(pa)[0].mean() + cKDTree(pa).query(pb)[0].mean()))
+    return 500.0 * chamfer_points(pa, pb, squared=False)
 
 
 def fit_garment(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0, level: str | None = None,

@@ -22,7 +22,6 @@ The warnings go into ``report.json`` (``warnings``) and to the terminal; nothing
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 from ..garments.lexicon import conflicting_words, find_words, normalize, unsupported_words, word
@@ -65,10 +64,6 @@ def _position(prompt: str, text: str) -> int:
     return i if i >= 0 else len(prompt)
 
 
-def _lexicon_tokens(found: list[str]) -> set[str]:
-    return {t for text in found for t in re.findall(r"[a-z0-9]+", text.replace("-", " "))}
-
-
 def read_prompt(prompt: str) -> PromptReading:
     """The reading of one prompt (module docstring); a ValueError only for what `check_prompt` refuses."""
     prompt = check_prompt(prompt)
@@ -87,7 +82,7 @@ def read_prompt(prompt: str) -> PromptReading:
                         "garment comes from the training captions nearest to its words")
         return PromptReading(prompt, prompt, tuple(warnings))
     spec = parse_prompt(prompt, warn=False)
-    skip = STOPWORDS | FILLER | GARMENT_WORDS | _lexicon_tokens(found)
+    skip = STOPWORDS | FILLER | GARMENT_WORDS
     unknown = [t for t in spec.ignored if t not in skip]
     texture = [n for n, _ in spec.accent_colours] if "colours" in spec.defaults_used else \
         [n for n, _ in spec.colours + spec.accent_colours]
