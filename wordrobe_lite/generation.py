@@ -442,13 +442,11 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
         return time.perf_counter()
 
     t = time.perf_counter()
-    if picture is None:  # the embedding and the mapping in one call (`Text2Garment.prompt_code`)
-        code, psi, reading = t2g.prompt_code(req.geometry_prompt, prior)
-        t = tick("embed", t)
-    else:
-        psi = t2g.embed_picture(picture)
-        t = tick("embed", t)
-        code, reading = t2g.mapping.image_code(psi, prior), None
+    # `Text2Garment.prompt_code` in its two timed halves: the prompt read and embedded, then mapped
+    psi, reading = t2g.read_and_embed(req.geometry_prompt) if picture is None else (t2g.embed_picture(picture), None)
+    t = tick("embed", t)
+    code = (t2g.mapping.text_code(psi, prior, reading.shape_prompt) if picture is None
+            else t2g.mapping.image_code(psi, prior))
     z = np.asarray(code.z, np.float64)
     t = tick("map", t)
     decoded = t2g.decode(z, req.resolution)

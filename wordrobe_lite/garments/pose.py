@@ -244,7 +244,7 @@ def lower_arms(vertices, angle_deg: float, fr=None) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------------------ legs
-#: The stance of the legs: trousers made for a body standing with its feet apart (MakeHuman's, about 6.5 degrees
+#: The stance of the legs: trousers made for a body standing with its feet apart (MakeHuman's, about 7 degrees
 #: out from vertical) have their legs where no training garment has any (the canonical body's legs splay 1.9
 #: degrees, `garments.body.LEG_SPLAY`).  Legs read within this many degrees of the body's are left as they are.
 MIN_LEG_DELTA_DEG = 1.5
@@ -289,7 +289,8 @@ def estimate_leg_angle(mesh, fr=None, samples: int = 40_000) -> float | None:
             continue
         ys.append(y)
         for side in (-1, 1):
-            cs[side].append(float(np.abs(s[side * s[:, 0] > 0, 0]).mean()) if (side * s[:, 0] > 0).any() else np.nan)
+            on = s[side * s[:, 0] > 0, 0]
+            cs[side].append(float(np.abs(on).mean()) if len(on) else np.nan)
     if len(ys) < MIN_LEG_SLICES:
         return None
     ys = np.asarray(ys)

@@ -288,18 +288,18 @@ def fit_code(space, mesh, z0=None, steps: int = FIT_STEPS, lr: float = FIT_LR, b
 
 def fit_and_decode(space, mesh, steps: int = FIT_STEPS, resolution: int = 128, seed: int = 0,
                    level: str | None = None, progress: bool = False,
-                   rounds: int = FIT_PIECE_ROUNDS, align: bool = False, z0=None) -> FittedMesh:
+                   rounds: int = FIT_PIECE_ROUNDS, align: bool = False) -> FittedMesh:
     """Fit the code of ``mesh`` (`fit_code`, ``steps`` steps, surface check on), decode it at ``resolution``, and
     while the decoded mesh has more pieces than ``mesh`` (`topology.major_parts`: over 1 % of the area) fit on from
     that code for another ``steps`` steps, at most ``rounds`` times; a round's code is taken when its mesh has no
     more pieces than the last one's.  ``steps=0`` decodes the encoder's code.  ``align``: the first round also fits
     a `Similarity` into the model's frame (`fit_code`), and later rounds fit the code alone on the garment carried
-    by it.  ``z0``: the first round's starting code (default: the encoder's).  Deterministic for a given ``seed``.
+    by it.  Deterministic for a given ``seed``.
     """
     if int(rounds) < 0:
         raise ValueError(f"rounds must be >= 0, got {rounds}")
     want = major_parts(mesh)
-    res = fit_code(space, mesh, z0=z0, steps=steps, seed=seed, level=level, progress=progress, align=align)
+    res = fit_code(space, mesh, steps=steps, seed=seed, level=level, progress=progress, align=align)
     sim = res.align
     if not sim.is_identity():
         mesh = trimesh.Trimesh(sim.to_model(mesh.vertices), np.asarray(mesh.faces), process=False)

@@ -96,9 +96,14 @@ class Text2Garment:
         """``(code, psi, reading)`` of a prompt: `wordrobe_lite.text.reading.read_prompt` decides the text the shape
         is made from (the prompt, or the default garment when it names none), whose text embedding ``psi`` goes
         through ``MLP_map`` and the mapping's prior (``code``, a `wordrobe_lite.text.prior` result)."""
-        reading = read_prompt(prompt)
-        psi = self.embed_prompt(reading.shape_prompt)
+        psi, reading = self.read_and_embed(prompt)
         return self.mapping.text_code(psi, prior, reading.shape_prompt), psi, reading
+
+    def read_and_embed(self, prompt: str):
+        """``(psi, reading)``: the `wordrobe_lite.text.reading.read_prompt` of a prompt and the text embedding of the
+        text its shape is made from (the first half of `prompt_code`)."""
+        reading = read_prompt(prompt)
+        return self.embed_prompt(reading.shape_prompt), reading
 
     def latent_from_text(self, prompt: str) -> np.ndarray:
         """The latent (L,) of a prompt (`prompt_code`): its text embedding through ``MLP_map`` and the mapping's
