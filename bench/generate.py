@@ -75,6 +75,7 @@ def main(argv=None) -> int:
     finally:
         time.perf_counter = perf
     labels = {"embed": "embed (text tower)", "map": "map (MLP_map)", "decode": "decode + MeshUDF",
+              "check": "check + mend (text.repair)",
               "simplify": "simplify", "atlas": "UV atlas", "texels": "texel map", "render": "composite render",
               "generate": "generate texture", "project": "projection", "inpaint": "inpaint",
               "metrics": "metrics + assemble", "export": "export (files, preview)"}

@@ -10,8 +10,10 @@ prompt goes the product's way (text embedding -> code -> MeshUDF decoding at ``-
 * ``captions``: the retrieval prior over the training captions alone (`wordrobe_lite.text.prior.retrieve` with
   ``lexicon=False``): everything it knows was learned or is the locked text tower's, so on held-out words this row
   is the measure of words never seen;
-* ``default``: the same with the lexicon's known words narrowing the garments first (what ``wordrobe generate``
-  does): the lexicon knows the held-out words as a dictionary does, though no training caption holds them.
+* ``lexicon``: the same with the lexicon's known words narrowing the garments first: the lexicon knows the held-out
+  words as a dictionary does, though no training caption holds them;
+* ``default``: what ``wordrobe generate`` does: ``lexicon``, then the decoded garment checked against the words and
+  mended with the edit directions where it misses an attribute (`wordrobe_lite.text.repair`).
 
 Each decoded mesh is read by shape (`wordrobe_lite.garments.measure`: kind, sleeves, hem, hood) and scored against
 what its words ask for; chance is a training garment drawn at random.  Also counted: pieces over 1 % of the area,
@@ -31,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = ("paper", "nearest", "captions", "default")
+METHODS = ("paper", "nearest", "captions", "lexicon", "default")
 GALLERY_N = 8
 
 
@@ -47,7 +49,7 @@ def code_for(method: str, t2g, bank, psi, prior_config, prompt: str):
         return P.nearest(bank, z_map, prior_config).z
     if method == "captions":
         return P.retrieve(bank, psi, replace(prior_config, lexicon=False), prompt).z
-    if method == "default":
+    if method in ("lexicon", "default"):             # default: then checked and mended (`evaluate`)
         return P.retrieve(bank, psi, replace(prior_config, lexicon=True), prompt).z
     raise ValueError(f"unknown method {method!r}")
 
@@ -67,9 +69,13 @@ def evaluate(t2g, bank, prompts, methods, resolution: int, prior_config, progres
         for p, psi in tqdm(list(zip(prompts, psis)), desc=method, disable=not progress):
             z = code_for(method, t2g, bank, psi, prior_config, p.text)
             mesh = t2g.space.decode(z, resolution=int(resolution))
+            edits = []
+            if method == "default" and len(mesh.faces):
+                rep = t2g.checked_decode(z, p.text, int(resolution), mesh=mesh)
+                z, mesh, edits = rep.z, rep.mesh, rep.edits
             row = {"method": method, "prompt": p.text, "group": p.group, "words": list(p.words),
                    "expected": {k: sorted(map(str, v)) for k, v in p.expected.items()},
-                   "manifold_ratio": round(P.manifold_distance(bank, z)["ratio"], 3)}
+                   "manifold_ratio": round(P.manifold_distance(bank, z)["ratio"], 3), "edits": edits}
             if len(mesh.faces) == 0:
                 row.update(measured=None, right={k: False for k in [*p.expected, "all"]}, pieces=0, openings_ok=False)
             else:
@@ -120,21 +126,25 @@ def markdown(rows, chances: dict, splits, methods, command: str, resolution: int
              "Methods: **paper** = WordRobe's weakly supervised MLP_map (§3.2); **nearest** = its code moved onto the "
              "nearest training codes; **captions** = the retrieval prior over the training captions alone "
              "(`wordrobe_lite.text.prior`, `lexicon=False`): on held-out words, the measure of words never seen; "
-             "**default** = the same after the lexicon's known words narrow the garments (what `wordrobe generate` "
-             "does; the lexicon knows held-out words as a dictionary does, no training caption holds them).", ""]
+             "**lexicon** = the same after the lexicon's known words narrow the garments (the lexicon knows held-out "
+             "words as a dictionary does, no training caption holds them); **default** = what `wordrobe generate` "
+             "does: *lexicon*, then the decoded garment checked against the words and mended with the edit "
+             "directions where it misses a sleeve, hood or hem they ask for (`wordrobe_lite.text.repair`; *mended* "
+             "counts the garments kept edited).", ""]
     for split in splits:
         lines += [f"## {split} words", "", "| method | kind | sleeve | hem | hood | every attribute | one piece | "
-                  "openings of its kind | code off the manifold (median ratio) |", "|---|---|---|---|---|---|---|---|---|"]
+                  "openings of its kind | code off the manifold (median ratio) | mended |", "|---|---|---|---|---|---|---|---|---|---|"]
         for m in methods:
             rs = [r for r in rows if r["split"] == split and r["method"] == m]
             piece = sum(r["pieces"] == 1 for r in rs)
             op = sum(bool(r["openings_ok"]) for r in rs)
             ratio = float(np.median([r["manifold_ratio"] for r in rs])) if rs else float("nan")
             lines.append(f"| {m} | " + " | ".join(pct(t.get((split, m, a))) for a in attrs) +
-                         f" | {piece}/{len(rs)} | {op}/{len(rs)} | {ratio:.2f} |")
+                         f" | {piece}/{len(rs)} | {op}/{len(rs)} | {ratio:.2f} | "
+                         f"{sum(bool(r.get('edits')) for r in rs)}/{len(rs)} |")
         ch = chances[split]
         lines.append("| chance | " + " | ".join(f"{100 * ch.get(a, float('nan')):.0f} %" for a in attrs) +
-                     " | | | |")
+                     " | | | | |")
         lines += ["", "By prompt group (every attribute right):", "", "| method | nouns | modifiers | combinations |",
                   "|---|---|---|---|"]
         for m in methods:
@@ -183,7 +193,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--split", action="append", choices=("dev", "heldout", "train"), default=None,
                     help="lexicon split(s) to write prompts from (default: dev and heldout)")
-    ap.add_argument("--method", action="append", choices=METHODS, default=None, help="default: all four")
+    ap.add_argument("--method", action="append", choices=METHODS, default=None, help="default: all of them")
     ap.add_argument("--mapping", default=None, help="mapping model file or run (default: the shipped one)")
     ap.add_argument("--pairs", default=None, help="pairs cache of the mapping (for a mapping without a bank)")
     ap.add_argument("--resolution", type=int, default=128, help="MeshUDF resolution of the decoded prompts")

@@ -189,3 +189,21 @@ def test_waist_rim_pins_bottoms_only():
     tv, tf, _ = weld(top.vertices, top.faces)
     assert len(waist_rim(tv, tf, fr, DrapeConfig.default())) == 0
     assert len(waist_rim(v, f, fr, DrapeConfig.default().replace(pin_waist=False))) == 0
+
+
+def test_a_loose_waistband_is_drawn_in_onto_the_body():
+    from wordrobe_lite.sim.drape import cinch, waist_rim
+
+    fr = frame()
+    v, f, _ = weld(*(lambda m: (m.vertices, m.faces))(tube(ease=0.03)))  # a waist cut 3 cm looser than the body
+    rim = waist_rim(v, f, fr, DrapeConfig.default())
+    sdf = lambda p: body_sdf(p, fr)  # noqa: E731
+    assert sdf(v[rim]).min() > 0.02
+    out = cinch(v, rim, sdf, 0.006)
+    assert np.allclose(sdf(out[rim]), 0.006, atol=0.002)           # the rim sits on the body, just off it
+    others = np.setdiff1d(np.arange(len(v)), rim)
+    assert np.array_equal(out[others], v[others])                   # nothing else moves
+    assert np.allclose(out[rim, 1], v[rim, 1], atol=0.01)            # drawn in, not down
+    inside = v.copy()
+    inside[rim] = cinch(v, rim, sdf, 0.006)[rim]
+    assert np.array_equal(cinch(inside, rim, sdf, 0.05), inside)     # never pushed out

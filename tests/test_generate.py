@@ -335,3 +335,21 @@ def test_a_prompt_naming_no_garment_gets_the_default_garment_and_says_so(models,
     assert run(["xkcd blorp quux", "--out", str(tmp_path / "n"), *FAST]) == 0
     out = capsys.readouterr().out
     assert "'blorp'" in out and "English" in out
+
+
+def test_a_garment_missing_what_the_words_ask_is_mended_and_the_report_says_so(models, tmp_path, capsys):
+    """"strappy" asks for no sleeves: the retrieved dress decodes with long ones, so generate removes them with
+    the edit directions and records it; --no-check keeps the garment as decoded; what cannot be mended is a
+    warning."""
+    from wordrobe_lite.garments.measure import shape_attributes
+
+    prompt = "a strappy bodycon wedding dress"
+    res = G.generate(prompt, resolution=RES, models=models, texture_resolution=TEX)
+    chk = res.report["check"]
+    assert chk["measured"]["sleeve"] == "long" and chk["final"]["sleeve"] == "none"
+    assert [e["edit"] for e in chk["edits"]] == ["remove the sleeves"] and "check" in res.report["timings"]
+    assert shape_attributes(res.decoded)["sleeve"] == "none"
+    plain = G.generate(prompt, resolution=RES, models=models, texture_resolution=TEX, check=False)
+    assert plain.report["check"] is None and shape_attributes(plain.decoded)["sleeve"] == "long"
+    assert run(["a flared cap-sleeved maxi dress", "--out", str(tmp_path / "c"), *FAST]) == 0
+    assert "the words ask for short sleeves; the garment has long sleeves" in capsys.readouterr().out

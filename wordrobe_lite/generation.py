@@ -68,6 +68,7 @@ from .prompts import check_prompt
 from .text.garment import Text2Garment, check_out as _check
 from .text.embedders.images import load_image, square_resize, to_rgb
 from .text.reading import texture_warnings
+from .text.repair import check_and_repair
 from .texture.export import export_summary, glb_bytes, mtl_text, obj_text
 from .texture.pipeline import resolve_generator, texture_mesh
 from .texture.preview import render_textured
@@ -85,8 +86,8 @@ RESOLUTION_RANGE = (8, 512)
 PREVIEW_VIEWS = (("front", 0.0, 0.0), ("back", 180.0, 0.0), ("3/4", 35.0, 12.0))
 BACKENDS = ("procedural", "controlnet")
 #: The order of the steps in report.json's timings (and in bench/generate.py).
-STEPS = ("embed", "map", "decode", "simplify", "atlas", "texels", "render", "generate", "project", "inpaint",
-         "metrics", "assemble", "export")
+STEPS = ("embed", "map", "decode", "check", "simplify", "atlas", "texels", "render", "generate", "project",
+         "inpaint", "metrics", "assemble", "export")
 FILES = ("garment.obj", "garment.mtl", "texture.png", "garment.glb", "preview.png", "latent.npz", "report.json")
 
 
@@ -411,7 +412,7 @@ def texture_geometry(geometry, prompt: str, generator, resolution: int, seed: in
 def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedural", embedder: str | None = None,
              geometry_prompt: str | None = None, texture_prompt: str | None = None, sketch=None, models=None,
              progress: bool = False, texture_resolution: int = TEXTURE_RESOLUTION,
-             simplify_faces: int | None = SIMPLIFY_FACES, prior: str | None = None) -> Result:
+             simplify_faces: int | None = SIMPLIFY_FACES, prior: str | None = None, check: bool = True) -> Result:
     """A textured garment from a prompt (module docstring).
 
     ``geometry_prompt`` / ``texture_prompt``: the shape from one, the texture from the other (default: both are
@@ -422,7 +423,9 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     alone; default: the mapping's own, `wordrobe_lite.text.prior`).  ``models``: `load_models` output (or a
     Text2Garment), loaded once for many garments (``backend`` and
     ``embedder`` must then agree with them); None loads the shipped ones.  ``simplify_faces`` None keeps the
-    decoded mesh as it is.  Same inputs give the same result.
+    decoded mesh as it is.  ``check``: measure the decoded garment against the attributes the prompt's words
+    ask for and mend what an edit direction can give (`wordrobe_lite.text.repair`; report.json's ``check``, and a
+    warning for what is still missed).  Same inputs give the same result.
     """
     req, picture = check_request(prompt, geometry_prompt, texture_prompt, sketch, seed, resolution,
                                  texture_resolution)
@@ -451,6 +454,16 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     t = tick("map", t)
     decoded = t2g.decode(z, req.resolution)
     t = tick("decode", t)
+    repair = None
+    if picture is not None or not check:
+        pass
+    elif code.mode == "none":           # the paper's path stays the paper's: measured, not mended
+        repair = check_and_repair(z, reading.shape_prompt, None, None, mesh=decoded)
+    else:                               # a garment missing what the words asked is mended (text.repair)
+        repair = t2g.checked_decode(z, reading.shape_prompt, req.resolution, mesh=decoded)
+        z, decoded = np.asarray(repair.z, np.float64), repair.mesh
+    timings["check"] = round(time.perf_counter() - t, 4)
+    t = time.perf_counter()
     geometry, simp = prepare_geometry(decoded, simplify_faces)
     t = tick("simplify", t)
     origin = {"kind": "generate", "title": req.title, "prompt": req.prompt, "geometry_prompt": req.geometry_prompt,
@@ -458,7 +471,9 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
               "models_load_s": round(load_s, 4), "prior": code.record(t2g.mapping.bank) if t2g.mapping.bank
               is not None else {"mode": "none", "garments": []},
               "shape": reading.record() if reading is not None else None,
+              "check": repair.record() if repair is not None else None,
               "warnings": (list(reading.warnings) if reading is not None else [])
+              + (list(repair.messages) if repair is not None else [])
               # a texture prompt of its own that the procedural texture cannot read (a prompt without colours is
               # plain grey as documented; one that names no garment says so above)
               + (texture_warnings(req.texture_prompt) if models.backend == "procedural"
@@ -501,7 +516,7 @@ def build_result(geometry, decoded, z, psi, texture_prompt: str, generator, orig
         "latent_stats": {"dim": int(z.size), "norm": round(float(np.linalg.norm(z)), 6)},
         "timings": timings, "models_load_s": origin["models_load_s"],
     }
-    for key in ("studio", "prior", "shape", "warnings"):
+    for key in ("studio", "prior", "shape", "check", "warnings"):
         if key in origin:
             report[key] = origin[key]
     return Result(tex.mesh, tex.texture, z, report, psi=None if psi is None else np.asarray(psi, np.float64),

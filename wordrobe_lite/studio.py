@@ -343,7 +343,9 @@ class Studio:
             res.report["studio"] = {"operation": "generate", "description": f"generated from {text!r}"}
             self.use(res)
             said = res.report.get("warnings") or []
-            return f"generated {text!r}" + "".join(f"; note: {w}" for w in said)
+            mended = [e["edit"] for e in (res.report.get("check") or {}).get("edits", [])]
+            return (f"generated {text!r}" + (f"; mended to fit the words: {', '.join(mended)}" if mended else "")
+                    + "".join(f"; note: {w}" for w in said))
 
         return self._run("generate", action)
 

@@ -70,6 +70,9 @@ def add_parser(subparsers) -> None:
                    help="how the prompt becomes a code: retrieval (over the training garments' captions; the "
                         "shipped mapping's default), nearest (MLP_map, then the nearest training codes) or none "
                         "(the paper's MLP_map alone)")
+    g.add_argument("--no-check", dest="check", action="store_false",
+                   help="keep the decoded garment as it comes: do not measure it against the words' sleeves, hood "
+                        "and hem, nor mend what it misses with the edit directions")
     g.add_argument("--overwrite", action="store_true", help="replace a non-empty --out folder")
     g.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -113,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     res = G.generate(args.prompt, seed=args.seed, resolution=args.resolution, backend=args.backend,
                      geometry_prompt=args.geometry_prompt, texture_prompt=args.texture_prompt, sketch=args.sketch,
                      models=models, progress=not args.quiet, texture_resolution=args.texture_resolution,
-                     prior=args.prior)
+                     prior=args.prior, check=args.check)
     res.report["models_load_s"] = round(load_s, 4)
     for w in res.report.get("warnings", []):
         print(f"warning: {w}")
@@ -150,7 +153,7 @@ def _run_batch(args) -> int:
         for p, name in tqdm(list(zip(prompts, names)), desc="garments", unit="garment", disable=args.quiet):
             try:
                 res = G.generate(p, seed=args.seed, resolution=args.resolution, backend=args.backend,
-                                 prior=args.prior,
+                                 prior=args.prior, check=args.check,
                                  geometry_prompt=args.geometry_prompt, texture_prompt=args.texture_prompt,
                                  sketch=args.sketch, models=models,
                                  texture_resolution=args.texture_resolution)

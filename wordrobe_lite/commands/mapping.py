@@ -292,13 +292,16 @@ def _generate(args, kind: str) -> int:
         picture = load_image(args.image)                # unreadable / 1x1 / 16k x 16k refused here
     _threads(args.threads)
     t2g = Text2Garment.load(args.mapping, args.embedder, args.embedder_weights, args.latent)
+    decoded = None
     if kind == "text":
         code, psi, reading = t2g.prompt_code(prompt)
-        z = code.z
-        for w in reading.warnings:
+        check = t2g.checked_decode(code.z, reading.shape_prompt, args.resolution)   # mended as generate does
+        z, decoded = check.z, check.mesh
+        for w in [*reading.warnings, *check.messages]:
             print(f"warning: {w}")
         record = t2g.record(z, kind="text2garment", prompt=prompt, resolution=int(args.resolution),
-                            prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)
+                            prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None,
+                            check=check.record())
         title = prompt
     else:
         psi = t2g.embed_picture(picture)
@@ -308,7 +311,8 @@ def _generate(args, kind: str) -> int:
                             resolution=int(args.resolution),
                             prior=code.record(t2g.mapping.bank) if t2g.mapping.bank is not None else None)
         title = Path(args.image).name
-    mesh = finish_garment(t2g.decode(z, args.resolution))[0]  # specks, pinholes, fairing (as generate does)
+    decoded = t2g.decode(z, args.resolution) if decoded is None else decoded
+    mesh = finish_garment(decoded)[0]                         # specks, pinholes, fairing (as generate does)
     out = write_outputs(args.out, mesh, record, title, picture=picture, overwrite=args.overwrite,
                         arrays={"latent": z, "psi": psi})
     print(f"wrote {out}/garment.obj ({len(mesh.faces)} faces), preview.png, garment.json and latent.npz")

@@ -5,8 +5,10 @@ measures the same classes on a mesh in the canonical frame (metres, T-pose), so 
 checked against its prompt without knowing how it was made:
 
 * **kind**: two separate legs make trousers (in horizontal slices through the lowest ``LEG_BAND`` of the
-  garment's height, the cloth within ``MID_GAP`` of the centre plane x = 0 does not reach both the front and the
-  back of the slice, as a skirt's does: legs meet the centre plane, if at all, only where they touch), shorts (the legs' hems above ``SHORTS_HEM``) or, reaching above
+  garment's height, the cloth within ``MID_GAP`` of the centre plane x = 0 reaches neither the front nor the back
+  of the slice, as a skirt's does: legs meet the centre plane, if at all, only where they touch; a skirt with a
+  notch in its hem at the front misses only the front, and was read as shorts when one side was enough), shorts
+  (the legs' hems above ``SHORTS_HEM``) or, reaching above
   ``UPPER_Y``, a jumpsuit; otherwise a garment reaching above ``UPPER_Y`` is a top or, ending below
   ``DRESS_HEM``, a dress; the rest is a skirt;
 * **sleeve**: how far the cloth above ``ARM_Y`` reaches sideways (99.5th percentile of |x|): none below ``SLEEVELESS_REACH``,
@@ -73,7 +75,7 @@ def shape_attributes(mesh, samples: int = 20_000, seed: int = 0) -> dict:
 
 def _two_legs(p: np.ndarray, y0: float, y1: float, slices: int = 7) -> bool:
     """Whether the cloth between heights ``y0`` and ``y1`` is two legs (module docstring): a majority of slices
-    whose centre-plane cloth misses the front or the back of the slice."""
+    whose centre-plane cloth misses both the front and the back of the slice."""
     votes = []
     for h in np.linspace(y0, y1, slices + 2)[1:-1]:
         s = p[np.abs(p[:, 1] - h) < 0.01]
@@ -81,5 +83,5 @@ def _two_legs(p: np.ndarray, y0: float, y1: float, slices: int = 7) -> bool:
             continue
         zc, half = 0.5 * (s[:, 2].max() + s[:, 2].min()), 0.5 * (s[:, 2].max() - s[:, 2].min())
         mid = s[np.abs(s[:, 0]) < MID_GAP, 2] - zc
-        votes.append(not (np.any(mid > 0.6 * half) and np.any(mid < -0.6 * half)))
+        votes.append(not (np.any(mid > 0.6 * half) or np.any(mid < -0.6 * half)))
     return bool(votes) and sum(votes) > len(votes) / 2

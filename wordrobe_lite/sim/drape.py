@@ -82,6 +82,7 @@ class DrapeConfig:
     arm_angle_deg: float | None = None  # body pose; None: read from the sleeves (T-pose without sleeves)
     pin_waist: bool | None = None    # hold the waistband rim still (a belt); None: for bottoms (top below the chest)
     pin_band: float = 0.02           # rim vertices within this of the garment's top are pinned, m
+    cinch_waist: bool = True         # the pinned rim is drawn in onto the body first (an elastic or a belt)
 
     @classmethod
     def tiny(cls) -> "DrapeConfig":
@@ -103,6 +104,8 @@ class DrapeConfig:
 
 
 PRESETS = ("tiny", "default")
+#: How far beyond the contact surface a cinched waistband sits, m.
+CINCH_EXTRA = 0.001
 
 
 @dataclass
@@ -232,6 +235,22 @@ def push_out(vertices: np.ndarray, sdf, clearance: float, rounds: int = 3) -> tu
     return v, int(moved.sum())
 
 
+def cinch(vertices: np.ndarray, index: np.ndarray, sdf, clearance: float, rounds: int = 3) -> np.ndarray:
+    """Draw the vertices ``index`` that stand farther than ``clearance`` off the body in along the SDF gradient
+    (a waistband's elastic or a belt: the waist of a bottom is cut looser than the hips)."""
+    v = np.array(vertices, dtype=np.float64)
+    idx = np.asarray(index, dtype=np.int64)
+    for _ in range(rounds):
+        if not len(idx):
+            break
+        d = sdf(v[idx])
+        far = d > clearance
+        if not far.any():
+            break
+        v[idx[far]] -= (d[far] - clearance)[:, None] * _sdf_gradient(v[idx[far]], sdf)
+    return v
+
+
 def body_for(vertices, faces, config: DrapeConfig):
     """The body frame the garment was made around (arm angle from its sleeves unless configured)."""
     angle = config.arm_angle_deg
@@ -291,6 +310,8 @@ def drape(mesh, config: DrapeConfig | None = None, progress=None) -> DrapeResult
     sdf = lambda p: body_sdf(p, fr)  # noqa: E731
     start, pushed = push_out(rest, sdf, config.margin + config.particle_radius)
     pinned = waist_rim(start, faces, fr, config)
+    if config.cinch_waist and len(pinned):
+        start = cinch(start, pinned, sdf, config.margin + config.particle_radius + CINCH_EXTRA)
     loose = np.setdiff1d(np.arange(len(rest)), faces)  # in no face (a dropped flap's tip): held, then carried along
 
     t0 = time.perf_counter()

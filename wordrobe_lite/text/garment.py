@@ -31,6 +31,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from .. import __version__, fileio
+from ..latent.directions import DirectionsMismatch, load_directions
 from ..prompts import check_prompt
 from ..garments.frame import frame
 from ..latent.space import LatentSpace
@@ -40,6 +41,7 @@ from .embedders.images import square_resize, to_rgb
 from .map_net import check_latent, latent_identity
 from .reading import read_prompt
 from .mapping import load_mapping
+from .repair import check_and_repair
 from .embedders.renders import BODY_CENTRE, BODY_HALF, render_maps
 
 def check_out(out, overwrite: bool = False) -> Path:
@@ -114,6 +116,23 @@ class Text2Garment:
         """The latent (L,) of a picture (array, PIL image or path): its image embedding through ``MLP_map``, moved
         onto the nearest training codes when the mapping has a prior."""
         return self.mapping.image_code(self.embed_picture(image)).z
+
+    @property
+    def directions(self):
+        """The edit directions of this latent model (`wordrobe_lite.latent.directions`; the shipped asset fits
+        the shipped model), or None when there are none for it: `checked_decode` then only checks."""
+        if not hasattr(self, "_directions"):
+            try:
+                self._directions = load_directions(None, self.latent_id)
+            except (DirectionsMismatch, FileNotFoundError):
+                self._directions = None
+        return self._directions
+
+    def checked_decode(self, z, prompt: str, resolution: int = 128, mesh=None):
+        """A `wordrobe_lite.text.repair.Repair`: the garment of ``z`` decoded (or ``mesh``, its decode),
+        measured against what the lexicon words of ``prompt`` ask for, and mended with the edit directions when
+        it misses an attribute they can give (a sleeveless hoodie that came back with sleeves)."""
+        return check_and_repair(z, prompt, lambda c: self.decode(c, resolution), self.directions, mesh=mesh)
 
     def decode(self, z, resolution: int = 128):
         """The open mesh (canonical metres) of latent ``z``; ValueError when the surface comes back empty."""
