@@ -123,17 +123,22 @@ NOTES = """
   capsules have one radius, so the tapered limbs and the elliptic torso sweep of the proxy would be approximated by
   cm rather than the mesh's sub-mm.
 * Trousers and skirts: their waist is looser than the hips (the generator adds ease everywhere), so without help
-  they slide to the floor (a pair of jeans lost every vertex); their waistband rim is pinned (a belt).
+  they slide to the floor (a pair of jeans lost every vertex); their waistband rim is drawn in onto the body (1 mm
+  beyond the contact surface: an elastic or a belt, `DrapeConfig.cinch_waist`) and pinned there. Against the rim
+  pinned where the design put it: rest median of the three skirts 11.0 / 11.7 / 9.0 -> 8.0 / 8.3 / 8.7 mm and of
+  the five trousers and shorts 12.1-13.7 -> 11.3-12.4 mm; p99 stretch of the eight 1.9-2.9 -> 2.2-3.0 %; the
+  skirts fall in folds from the waist.
 * Contact stiffness 1e4 let the shoulders sink in (a tee fell through with 2 substeps); 1e5 holds. Stiffer cloth
   (1e6) with contact 1e5 fell through at 5 substeps.
 * Non-manifold edges (2 garments of 20 here: 004 has an edge shared by four triangles, 016 two sliver flaps) are
   repaired before the checks (`repair_non_manifold`: a flap is dropped and its tip carried along with the nearest
   cloth vertex; the fans around a shared edge get their own vertex copies), so nothing is refused.
-* Open goal: the rest median on the five trousers and shorts, two skirts and one dress (10.4-13.7 mm): loose legs
-  and flared skirts hang 1-2 cm off the body, and stiffer (better converged) cloth sags less onto it (wide trousers
-  11.6 mm at 5 x 5, 13.3 mm at 20 x 1, 13.6 mm at 30 x 1); a smaller margin and particle radius (1 + 2 mm) did not
-  lower it. These garments are looser than the body by design (the generator adds ease everywhere), so part of the
-  gap is the garment, not the contact.
+* Open goal: the rest median on the five trousers and shorts and one sleeveless dress (10.4-12.4 mm). The trousers
+  hang straight from the waistband and barely move (mean drop 6-10 mm): their legs are tubes 1-3 cm wider than the
+  body's legs by design, and a vertical tube does not fall towards the leg inside it, so the cloth within the 20 mm
+  band is near the body without resting on it (jeans, before the cinch: median 13 mm at the hips, 94 % of that
+  cloth within 20 mm; 25-32 mm below the crotch). Stiffer (better converged) cloth sags less onto the body (wide trousers 11.6 mm at
+  5 x 5, 13.3 mm at 20 x 1, 13.6 mm at 30 x 1); a smaller margin and particle radius (1 + 2 mm) did not lower it.
 * Wall times were measured on 2 cores shared with other jobs (load average about 2-2.5).
 """
 
