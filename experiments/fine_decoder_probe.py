@@ -23,6 +23,13 @@ with legs joined below 0.6 m instead of 6; openings of their kind 15 of 24 inste
 trousers and jumpsuits meet at 0.64-0.66 m (truth 0.67-0.68).  But sleeves and hoods come back tattered (split
 sheets on dresses and jackets, more holes on tees and dresses), so it is not shipped: a longer, gentler schedule
 comes first, then the cascade a new model needs (the mapping and its bank, the directions, every result).
+
+``--steps 1200 --lr 7e-4`` (75 min on one thread) on 19 fresh garments (seed 980000, against the shipped model):
+loops equal to the truth's 13 of 19 (11), boundary within 15 % 11 (8), normal consistency 0.952 (0.951), CD
+5.7e-4 (5.8e-4), reconstructed crotches 4 cm from the truth's (28 cm); generated trousers joined below 0.6 m 1 of 9
+(6).  But generated long sleeves and hoods, decoded from the prior's mixed codes, still come back with holes (a
+hoodie lost its hood), so it is not shipped either: the fine stage needs to see mixed codes, or sleeves need their
+own share of the mined queries.
 """
 from __future__ import annotations
 
