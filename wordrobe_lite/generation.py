@@ -12,6 +12,8 @@ the few unseen texels inpainted over the surface).  Steps:
 1. **embed**: the geometry prompt's text embedding, or the sketch's image embedding (``sketch=``);
 2. **map**: ``MLP_map`` -> latent ``z``;
 3. **decode**: MeshUDF extraction of the decoded UDF at ``resolution`` cells (`Text2Garment.decode`);
+   **check**: the mesh measured against the sleeves, hood and hem the prompt's words ask for, and a miss mended
+   with the edit directions (`wordrobe_lite.text.repair`; one more decode when it is; ``check=False`` skips it);
 4. **simplify**: MeshUDF meshes are over-tessellated (one vertex per crossed grid edge, about 1.5 cm apart at
    128 cells, on smooth cloth), so the mesh is finished (`meshing.cleanup.finish_garment`: components under
    `MIN_COMPONENT_SHARE` of the area, the small floating sheets MeshUDF leaves, are dropped, pinholes under
@@ -455,13 +457,12 @@ def generate(prompt=None, seed: int = 0, resolution: int = 128, backend="procedu
     decoded = t2g.decode(z, req.resolution)
     t = tick("decode", t)
     repair = None
-    if picture is not None or not check:
-        pass
-    elif code.mode == "none":           # the paper's path stays the paper's: measured, not mended
-        repair = check_and_repair(z, reading.shape_prompt, None, None, mesh=decoded)
-    else:                               # a garment missing what the words asked is mended (text.repair)
-        repair = t2g.checked_decode(z, reading.shape_prompt, req.resolution, mesh=decoded)
-        z, decoded = np.asarray(repair.z, np.float64), repair.mesh
+    if picture is None and check:
+        if code.mode == "none":         # the paper's path stays the paper's: measured, not mended
+            repair = check_and_repair(z, reading.shape_prompt, None, None, mesh=decoded)
+        else:                           # a garment missing what the words asked is mended (text.repair)
+            repair = t2g.checked_decode(z, reading.shape_prompt, req.resolution, mesh=decoded)
+            z, decoded = np.asarray(repair.z, np.float64), repair.mesh
     timings["check"] = round(time.perf_counter() - t, 4)
     t = time.perf_counter()
     geometry, simp = prepare_geometry(decoded, simplify_faces)
