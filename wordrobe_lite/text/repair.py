@@ -172,9 +172,8 @@ def check_and_repair(z, prompt: str, decode, directions=None, mesh=None, rounds:
     kept: list = []
     tried: list = []
     refused: list = []
-    notes: list = []
     for _ in range(int(rounds)):
-        edits, notes = edits_for(asked, best_m)
+        edits, _notes = edits_for(asked, best_m)
         z1, applied = best_z.copy(), []
         for name, amount in edits:
             try:
