@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -117,16 +118,14 @@ class Text2Garment:
         onto the nearest training codes when the mapping has a prior."""
         return self.mapping.image_code(self.embed_picture(image)).z
 
-    @property
+    @cached_property
     def directions(self):
         """The edit directions of this latent model (`wordrobe_lite.latent.directions`; the shipped asset fits
         the shipped model), or None when there are none for it: `checked_decode` then only checks."""
-        if not hasattr(self, "_directions"):
-            try:
-                self._directions = load_directions(None, self.latent_id)
-            except (DirectionsMismatch, FileNotFoundError):
-                self._directions = None
-        return self._directions
+        try:
+            return load_directions(None, self.latent_id)
+        except (DirectionsMismatch, FileNotFoundError):
+            return None
 
     def checked_decode(self, z, prompt: str, resolution: int = 128, mesh=None):
         """A `wordrobe_lite.text.repair.Repair`: the garment of ``z`` decoded (or ``mesh``, its decode),

@@ -15,14 +15,14 @@ the same classes off a mesh.
    "shorter" by as many steps as the hem is from the middle of the asked class (0.15 m a step, at most 3);
 3. apply them all to the code, decode and measure again, and keep the edited garment only when it has more of the
    asked attributes and loses none it had (otherwise the first garment stays: an edit never makes it worse);
-4. what is still missed is said in words (`Repair.messages`), e.g. "asked for short sleeves; the garment has
-   long ones (no edit shortens a sleeve)".
+4. what is still missed is said in words (`Repair.messages`), e.g. "the words ask for short sleeves; the garment
+   has long sleeves (no edit changes a sleeve's length)".
 
 A kind ("a dress", not trousers) is neither edited nor warned about: no direction turns one kind into another, and
 reading a kind off a mesh is least sure where a user would be misled by it (a short dress whose hem dips at the
 sides reads as legs); report.json's ``check`` still records the measured kind.  The edits are the
 attribute directions learned from the generator's design parameters (InterFaceGAN-style, Shen et al., CVPR 2020;
-see `wordrobe_lite.latent.directions`), so a repair is one extra decode.
+see `wordrobe_lite.latent.directions`), so a repair costs one extra decode a round (at most `ROUNDS`).
 """
 from __future__ import annotations
 
@@ -103,17 +103,19 @@ def edits_for(asked: dict, measured: dict) -> tuple[list[tuple[str, float]], lis
     misses, and a note for each miss no edit can mend."""
     edits: list = []
     notes: list = []
-    for attr in missed(asked, measured):
+    misses = missed(asked, measured)
+    for attr in misses:
         want, have = asked[attr], measured.get(attr)
+        target = hem_target(measured["kind"], want) if attr == "hem" else None
         if attr == "sleeve" and have is not None and (want == {"none"} or have == "none"):
             edits.append(("remove the sleeves", 1.0) if want == {"none"} else ("add sleeves", 1.0))
         elif attr == "hood":
             edits.append(("add a hood", 1.0) if True in want else ("remove the hood", 1.0))
-        elif attr == "hem" and hem_target(measured["kind"], want) is not None:
-            steps = (float(measured["lowest"]) - hem_target(measured["kind"], want)) / HEM_STEP  # > 0: lower it
+        elif target is not None:
+            steps = (float(measured["lowest"]) - target) / HEM_STEP      # > 0: the hem must come down
             steps = float(np.sign(steps) * np.clip(abs(steps), MIN_HEM_STEPS, MAX_HEM_STEPS))
             edits.append(("longer" if steps > 0 else "shorter", abs(steps)))
-        elif attr != "kind" and "kind" not in missed(asked, measured):   # a kind is not warned about (docstring)
+        elif attr != "kind" and "kind" not in misses:      # a kind is not warned about (module docstring)
             notes.append(miss_message(attr, asked, measured, NO_EDIT.get(attr, "no edit gives it")))
     return edits, notes
 
