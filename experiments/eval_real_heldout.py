@@ -44,12 +44,12 @@ from wordrobe_lite.garments import UNSEEN, build_garment
 from wordrobe_lite.garments.real import heldout_real_garments
 from wordrobe_lite.geometry.mesh import clean, load_mesh, sample_surface
 from wordrobe_lite.geometry.topology import boundary_loops, major_parts
+from wordrobe_lite.results import kept_observations
 from wordrobe_lite.viz.render import render_views
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = 20_000
 FRESH_SEED = 910_000  # seeds 910_001.. for the 7 unseen categories: never used by a training set
-NOTES_HEADING = "## Observations"
 
 
 # ----------------------------------------------------------------------------------------------- measures
@@ -195,9 +195,7 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
               "real": real, "procedural_unseen": fresh,
               "command": "nice python experiments/eval_real_heldout.py " + " ".join(sys.argv[1:])}
     write_json(js, result)
-    notes = ""
-    if md.is_file() and NOTES_HEADING in md.read_text():
-        notes = md.read_text().split(NOTES_HEADING, 1)[1]
+    notes = kept_observations(md)            # read before the page is rewritten
     s = result["summary"]
     lines = ["# Reconstruction of held-out real garments", "",
              f"{len(real)} real garments of the MakeHuman clothes libraries (`wordrobe_lite.garments.real`, never "
@@ -222,7 +220,7 @@ def write_report(real, fresh, frames, md: Path, js: Path, png_rel: str) -> None:
                          f"{e['same_kind']}/{e['n']} | {e['same_sleeve']}/{e['n']} | {e['same_loops']}/{e['n']} |")
     lines += ["", "## Real garments", ""] + table(real, frames)
     lines += ["", "## Procedural garments, unseen categories (canonical frame)", ""] + table(fresh, ("canonical",))
-    lines += ["", NOTES_HEADING + (notes.rstrip("\n") if notes else "\n\n(to be written from the picture)")]
+    lines += ["", notes]
     atomic_write_bytes(md, ("\n".join(lines) + "\n").encode())
 
 

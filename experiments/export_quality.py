@@ -42,6 +42,7 @@ def main(argv=None) -> int:
     from wordrobe_lite import fileio
     from wordrobe_lite.generation import generate, load_models
     from wordrobe_lite.geometry.topology import boundary_loops, n_components
+    from wordrobe_lite.results import kept_observations
 
     torch.set_num_threads(args.threads)
     models = load_models()
@@ -82,8 +83,10 @@ def main(argv=None) -> int:
     lines += ["", f"One piece: {sum(r['pieces'] == 1 for r in rows)} of {len(rows)}; the openings of their kind: "
               f"{sum(r['openings'] == r['openings_of_kind'] for r in checked)} of {len(checked)}; at most 8 UV "
               f"charts: {sum(r['charts'] <= 8 for r in rows)} of {len(rows)}."]
-    fileio.atomic_write_bytes(args.results / "export_quality.md", ("\n".join(lines) + "\n").encode())
-    print("\n".join(lines[-1:]))
+    md = args.results / "export_quality.md"
+    lines += ["", kept_observations(md)]
+    fileio.atomic_write_bytes(md, ("\n".join(lines) + "\n").encode())
+    print(lines[-3])
     return 0
 
 

@@ -39,8 +39,6 @@ PROMPTS = (
     ("a hooded jacket", 3, False), ("a jumpsuit", 5, True), ("a onesie", 5, True),
     ("a sleeveless jumpsuit", 5, True), ("a sleeveless hooded jacket", 3, False),
 )
-#: Observations written by hand below this heading of an existing results/surface_quality.md are kept.
-NOTES_HEADING = "## Observations"
 #: Categories with legs, whose reconstruction's crotch height is compared with the ground truth's.
 LEGS = ("pants", "jumpsuit")
 
@@ -74,6 +72,7 @@ def main(argv=None) -> int:
     from wordrobe_lite.latent.fit import Similarity, fit_garment
     from wordrobe_lite.latent.space import LatentSpace
     from wordrobe_lite.meshing.cleanup import finish_garment, reconstruction_max_hole
+    from wordrobe_lite.results import kept_observations
 
     torch.set_num_threads(args.threads)
     work = args.work / f"s{args.seed}"
@@ -186,8 +185,7 @@ def main(argv=None) -> int:
         lines.append("")
     lines += ["Picture: `docs/surface_quality.png` (front and back; ground truth left of each reconstruction).", ""]
     md = args.results / "surface_quality.md"
-    notes = md.read_text().split(NOTES_HEADING, 1)[1] if md.is_file() and NOTES_HEADING in md.read_text() else ""
-    lines += [NOTES_HEADING + (notes.rstrip("\n") if notes else "\n\n(to be written from the picture)"), ""]
+    lines += [kept_observations(md), ""]
     fileio.atomic_write_bytes(md, ("\n".join(lines)).encode())
     _figure(pictures, args.figure)
     print(json.dumps(summary, indent=1))

@@ -25,11 +25,16 @@ wordrobe train cycle --model "$RUN" --data "$DATA" --out "$RUN/cycle" --preset d
 # of ONE linear map per code dimension): the same kind of analogy garments, now of the round-one codes, and the
 # training garments' part twins (--twins: each jacket with a hood, each hooded jacket without, each tee without
 # sleeves, ...; --contrast 0.5: half of a paired garment's queries where its twin differs) (~1 min of twins, ~13 min of
-# decoding + ~20 min of fine-tuning on 2 cores; why: results/latent_diagnosis.md); its model.pt ships
+# decoding + ~20 min of fine-tuning on 2 cores; why: results/latent_diagnosis.md)
 if [ -f "$RUN/cycle_head/checkpoint.pt" ]; then HRESUME=--resume; else HRESUME=; fi
 wordrobe train cycle --model "$RUN/cycle/model.pt" --data "$DATA" --out "$RUN/cycle_head" --preset default --head 256 \
   --twins --contrast 0.5 --seed 0 --threads "$THREADS" $HRESUME
-cp "$RUN/cycle_head/model.pt" wordrobe_lite/assets/latent_default.pt
+# the fine stage again on a 128^3 feature grid, with queries mined where the UDF errs (encoder and D_coarse frozen;
+# ~75 min on one thread; why: experiments/train_fine_decoder.py); its model.pt ships
+if [ -f "$RUN/fine128/checkpoint.pt" ]; then FRESUME=--resume; else FRESUME=; fi
+python experiments/train_fine_decoder.py --model "$RUN/cycle_head/model.pt" --data "$DATA" --out "$RUN/fine128" \
+  --grid 128 --steps 1200 --lr 7e-4 --seed 0 --threads 1 $FRESUME
+cp "$RUN/fine128/model.pt" wordrobe_lite/assets/latent_default.pt
 pids=()
 for split in unseen seen; do  # both splits at once, one thread each
   wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data "$DATA" --split "$split" \

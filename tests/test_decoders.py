@@ -74,6 +74,25 @@ def test_grid_decoder_blocked_layout_is_the_plain_grid():
     torch.testing.assert_close(dec.query(blocks, q), dec.query(grid, q), rtol=0, atol=0)
 
 
+def test_a_few_queries_read_only_the_nodes_they_touch_with_the_same_values_and_gradients():
+    """A code fit queries a few thousand points per step; the decoder then evaluates the grid nodes they touch
+    only, and must give what the whole grid gives, in the logits and in their gradient with respect to the code."""
+    cfg = dataclasses.replace(LatentConfig.tiny(), decoder="grid", grid_res=(16, 64))
+    dec = GarmentUDF(cfg).fine.eval()
+    with torch.no_grad():
+        dec.fc_out.weight.normal_(0, 0.1)
+    z = torch.randn(2, cfg.latent_dim, requires_grad=True)
+    q = torch.rand(2, 300, 3) * 2.2 - 1.1
+    full = dec.query(dec.feature_blocks(z), q)
+    (g_full,) = torch.autograd.grad(full.sum(), z)
+    local = dec(q, z)                                     # eval mode, 2 x 300 queries against 64^3 nodes
+    (g_local,) = torch.autograd.grad(local.sum(), z)
+    torch.testing.assert_close(dec.local_features(z, q), trilinear(dec.feature_grid(z), q), rtol=0, atol=1e-6)
+    torch.testing.assert_close(local, full, rtol=0, atol=1e-6)
+    torch.testing.assert_close(g_local, g_full, rtol=1e-5, atol=1e-6)
+    assert g_full.abs().sum() > 0
+
+
 def test_grid_decoder_logit_function_matches_forward():
     cfg = dataclasses.replace(LatentConfig.tiny(), decoder="grid", grid_res=(16, 32))
     model = GarmentUDF(cfg)

@@ -152,3 +152,10 @@ def test_texture_score_runs_with_a_real_clip_backend(tiny_clip):
     mesh, red = _plane((200, 20, 20))
     s = clip_score(clip, mesh, red, "a red garment", n_views=2, seed=0)
     assert len(s["per_view"]) == 2 and np.isfinite(s["score"]) and -1.0 <= s["score"] <= 1.0
+
+
+def test_a_rewritten_results_page_keeps_its_hand_written_observations(tmp_path):
+    md = tmp_path / "page.md"
+    assert R.kept_observations(md).startswith(R.NOTES_HEADING) and "to be written" in R.kept_observations(md)
+    md.write_text("# Table\n\n| a | b |\n\n## Observations\n\n* the hems are ragged.\n\n")
+    assert R.kept_observations(md) == "## Observations\n\n* the hems are ragged."

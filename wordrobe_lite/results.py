@@ -20,6 +20,19 @@ import numpy as np
 
 from .geometry.mesh import sample_surface
 
+#: Observations written by hand below this heading of a ``results/*.md`` file survive the script that rewrites it.
+NOTES_HEADING = "## Observations"
+
+
+def kept_observations(md) -> str:
+    """The hand-written ``## Observations`` section of the results file ``md`` as the script that rewrites it ends
+    its page (heading included), or the heading over a placeholder when there is none yet."""
+    md = Path(md)
+    text = md.read_text() if md.is_file() else ""
+    notes = text.split(NOTES_HEADING, 1)[1] if NOTES_HEADING in text else ""
+    return NOTES_HEADING + (notes.rstrip("\n") if notes else "\n\n(to be written from the picture)")
+
+
 #: Figures from public sources (../shared/DESIGN.md, §2): texture synthesis wall time, the paper's Table 2 setting.
 PAPER_FACTS = {
     "texture_seconds": {"composite": 22.0, "multiview": 300.0, "hardware": "RTX 4090, SD 1.5 + depth ControlNet"},

@@ -583,6 +583,51 @@ class GridUDFDecoder(nn.Module):
         h = self.mlp(torch.cat([feats, self.encoding(queries.float())], dim=-1))
         return self.fc_out(h).squeeze(-1)
 
+    def local_features(self, z: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+        """The trilinear features ``(B, Q, C)`` at ``queries (B, Q, 3)`` that `trilinear` reads from
+        `feature_grid`, computed at the grid nodes the queries touch only.
+
+        A voxel shuffle gives each node its features from its parent alone (one linear map of the parent's
+        features), so a node at ``grid_res`` depends on one ancestor per coarser level up to the 16^3 grid of the
+        transposed convolutions.  Few queries (a code fit's batch) then need a few thousand nodes instead of the
+        whole grid: at 128^3 a fitting step is several times cheaper, forwards and backwards.  Equal to
+        ``trilinear(feature_grid(z), queries)`` up to float rounding."""
+        b, q = queries.shape[0], queries.shape[1]
+        h = self.fc(z).view(b, self.conv_widths[0], 4, 4, 4)
+        for up in self.ups:
+            h = up(F.leaky_relu(h, 0.2))
+        r = self.grid_res
+        u = ((queries.float() + 1.0) * 0.5 * (r - 1)).clamp(0.0, r - 1 - 1e-4)
+        i0 = u.detach().floor()
+        t = u - i0
+        corners = _CORNERS.to(z.device)
+        node = (i0.long().unsqueeze(2) + corners).reshape(-1, 3)                      # (B*Q*8, 3)
+        batch = torch.arange(b, device=z.device).repeat_interleave(q * 8)
+        levels = []                        # from the finest: (unique nodes (N, 3), their batch, index of each input)
+        res = r
+        for _ in range(len(self.shuffles) + 1):
+            key = ((batch * res + node[:, 0]) * res + node[:, 1]) * res + node[:, 2]
+            uniq, inverse = torch.unique(key, return_inverse=True)
+            zz, yy = uniq % res, (uniq // res) % res
+            xx, bb = (uniq // res ** 2) % res, uniq // res ** 3
+            levels.append((torch.stack([xx, yy, zz], 1), bb, inverse))
+            node, batch, res = levels[-1][0] // 2, bb, res // 2
+        coords, bb, _ = levels[-1]                                                  # the 16^3 grid's nodes
+        feats = h.permute(0, 2, 3, 4, 1)[bb, coords[:, 0], coords[:, 1], coords[:, 2]]
+        for i, lin in enumerate(self.shuffles):                  # down the levels: parent -> its 8 children
+            coords, _, _ = levels[-2 - i]
+            parent = levels[-1 - i][2]
+            out = lin(F.leaky_relu(feats, 0.2)).view(feats.shape[0], 8, -1)
+            sub = (coords[:, 0] % 2) * 4 + (coords[:, 1] % 2) * 2 + coords[:, 2] % 2
+            feats = out[parent, sub]
+        f = feats[levels[0][2]].view(b, q, 8, -1)
+        w = torch.where(corners.bool(), t.unsqueeze(2), 1.0 - t.unsqueeze(2)).prod(-1)
+        return (w.unsqueeze(-1) * f).sum(2)
+
     def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         _check_decoder_inputs(queries, z)
+        if not self.training and self.shuffles and 64 * queries.shape[0] * queries.shape[1] < self.grid_res ** 3:
+            feats = self.local_features(z, queries)      # few queries: the nodes they touch (a code fit's step)
+            h = self.mlp(torch.cat([feats, self.encoding(queries.float())], dim=-1))
+            return self.fc_out(h).squeeze(-1)
         return self.query(self.feature_blocks(z), queries)
