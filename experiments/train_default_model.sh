@@ -4,7 +4,8 @@
 # 312 training garments of the 12 seen categories), the default LatentConfig preset (grid decoder, hard negatives,
 # L_latent over a code queue, L_consist, 60 + 6 epochs: ~2600 steps, about 35-50 minutes on a 2-core 2 GHz Xeon), the
 # cycle stage on the exported fp16 model (CycleConfig.default(): analogy garments, 1600 steps), a second cycle
-# round that adds a residual MLP head to the encoder (--head 256) and the part twins (--twins --contrast 0.5), and the
+# round that adds a residual MLP head to the encoder (--head 256) and the part twins (--twins --contrast 0.5), the
+# fine decoder trained again on a 128^3 grid with error-mined queries (experiments/train_fine_decoder.py), and the
 # committed evaluations at MeshUDF resolution 128: results/latent_default_{unseen,seen}.json (4 test garments per
 # category) and results/latent_default_real.json (the real garments of ../shared/real_garments, when present).
 # Re-running resumes every step.  Why this recipe: results/latent_diagnosis.md.
