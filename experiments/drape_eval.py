@@ -133,11 +133,7 @@ NOTES = """
 * Non-manifold edges (2 garments of 20 here: 004 has an edge shared by four triangles, 016 two sliver flaps) are
   repaired before the checks (`repair_non_manifold`: a flap is dropped and its tip carried along with the nearest
   cloth vertex; the fans around a shared edge get their own vertex copies), so nothing is refused.
-* Lost vertices: three generated dresses (007, 009, 010) carry sleeves or straps torn by the latent model (its
-  128^3 fine decoder tears thin parts of some long sleeves and straps: results/surface_quality.md), and those flaps
-  fall 0.27-0.50 m from where they started, past the 0.25 m the count allows. The cloth around them rests as it
-  should; with the 64^3 fine decoder before it nothing was lost on all 20.
-* Open goal: the rest median on the five trousers and shorts (10.8-12.0 mm). The trousers
+* Open goal: the rest median on the five trousers and shorts and one sleeveless dress (10.4-12.4 mm). The trousers
   hang straight from the waistband and barely move (mean drop 6-10 mm): their legs are tubes 1-3 cm wider than the
   body's legs by design, and a vertical tube does not fall towards the leg inside it, so the cloth within the 20 mm
   band is near the body without resting on it (jeans, before the cinch: median 13 mm at the hips, 94 % of that

@@ -4,8 +4,7 @@
 # 312 training garments of the 12 seen categories), the default LatentConfig preset (grid decoder, hard negatives,
 # L_latent over a code queue, L_consist, 60 + 6 epochs: ~2600 steps, about 35-50 minutes on a 2-core 2 GHz Xeon), the
 # cycle stage on the exported fp16 model (CycleConfig.default(): analogy garments, 1600 steps), a second cycle
-# round that adds a residual MLP head to the encoder (--head 256) and the part twins (--twins --contrast 0.5), the
-# fine decoder trained again on a 128^3 grid with error-mined queries (experiments/train_fine_decoder.py), and the
+# round that adds a residual MLP head to the encoder (--head 256) and the part twins (--twins --contrast 0.5), and the
 # committed evaluations at MeshUDF resolution 128: results/latent_default_{unseen,seen}.json (4 test garments per
 # category) and results/latent_default_real.json (the real garments of ../shared/real_garments, when present).
 # Re-running resumes every step.  Why this recipe: results/latent_diagnosis.md.
@@ -26,16 +25,11 @@ wordrobe train cycle --model "$RUN" --data "$DATA" --out "$RUN/cycle" --preset d
 # of ONE linear map per code dimension): the same kind of analogy garments, now of the round-one codes, and the
 # training garments' part twins (--twins: each jacket with a hood, each hooded jacket without, each tee without
 # sleeves, ...; --contrast 0.5: half of a paired garment's queries where its twin differs) (~1 min of twins, ~13 min of
-# decoding + ~20 min of fine-tuning on 2 cores; why: results/latent_diagnosis.md)
+# decoding + ~20 min of fine-tuning on 2 cores; why: results/latent_diagnosis.md); its model.pt ships
 if [ -f "$RUN/cycle_head/checkpoint.pt" ]; then HRESUME=--resume; else HRESUME=; fi
 wordrobe train cycle --model "$RUN/cycle/model.pt" --data "$DATA" --out "$RUN/cycle_head" --preset default --head 256 \
   --twins --contrast 0.5 --seed 0 --threads "$THREADS" $HRESUME
-# the fine stage again on a 128^3 feature grid, with queries mined where the UDF errs (encoder and D_coarse frozen;
-# ~75 min on one thread; why: experiments/train_fine_decoder.py); its model.pt ships
-if [ -f "$RUN/fine128/checkpoint.pt" ]; then FRESUME=--resume; else FRESUME=; fi
-python experiments/train_fine_decoder.py --model "$RUN/cycle_head/model.pt" --data "$DATA" --out "$RUN/fine128" \
-  --grid 128 --steps 1200 --lr 7e-4 --seed 0 --threads 1 $FRESUME
-cp "$RUN/fine128/model.pt" wordrobe_lite/assets/latent_default.pt
+cp "$RUN/cycle_head/model.pt" wordrobe_lite/assets/latent_default.pt
 pids=()
 for split in unseen seen; do  # both splits at once, one thread each
   wordrobe evaluate latent wordrobe_lite/assets/latent_default.pt --data "$DATA" --split "$split" \

@@ -1,31 +1,31 @@
-"""The shipped model's last stage: its fine decoder D_fine trained again on a finer feature grid, with queries mined
-where it errs (the step of experiments/train_default_model.sh after the cycle stage).
+"""A candidate last stage for the latent model: its fine decoder D_fine trained again on a finer feature grid, with
+queries mined where it errs.  Measured and not shipped (results/latent_diagnosis.md, "What did not help").
 
-    python experiments/train_fine_decoder.py --model runs/latent_default/cycle_head/model.pt --data data/default32 \
-        --out runs/latent_default/fine128 [--grid 128] [--steps 1200] [--lr 7e-4] [--threads 1] [--resume]
+    python experiments/train_fine_decoder.py --model pretrained --data data/default32 --out runs/fine128 \
+        [--grid 128] [--steps 1200] [--lr 7e-4] [--threads 1] [--resume]
 
-Why: the cycle-stage model's UDF is blurred between surfaces a few centimetres apart.  On the centre line between
-the legs of fresh procedural trousers the truth is 2-3 cm from the nearest surface and that model says 0.3-0.6 cm,
-so MeshUDF meshes a membrane there: legs joined 28 cm below the crotch on reconstructions, generated trousers
-webbed to the knee.  Fine-tuning its 64^3 fine decoder on mined queries moved those values by a few millimetres
-only (results/latent_diagnosis.md).
+Why: the shipped model's UDF is blurred between surfaces a few centimetres apart.  On the centre line between
+the legs of fresh procedural trousers the truth is 2-3 cm from the nearest surface and the shipped model says
+0.3-0.6 cm, so MeshUDF meshes a membrane there.  Fine-tuning its 64^3 fine decoder on mined queries moved those
+values by a few millimetres only.
 
-What: WordRobe's split is kept (the fine stage trains D_fine alone, encoder and D_coarse frozen), so the codes of
-the encoder stay the model's.  D_fine is rebuilt with a ``--grid``^3 feature grid (`latent.models.GridUDFDecoder`,
-zero output at the start) and trained on the training garments' stored fine queries, the hard negatives of the
-training recipe, and *error-mined* queries: of 4096 candidates per garment (surface samples moved by N(0, 3 cm)),
-the 768 where the exact UDF and the prediction differ most (online hard-example mining, Shrivastava et al., CVPR
-2016).  AdamW with cosine decay, batch 4.  Writes ``OUT/model.pt`` (fp16, a file `LatentSpace.load` reads) at the
+What: WordRobe's split is kept (the fine stage trains D_fine alone, encoder and D_coarse frozen), so the encoder's
+codes stay the model's.  D_fine is rebuilt with a ``--grid``^3 feature grid (`latent.models.GridUDFDecoder`, zero
+output at the start) and trained on the training garments' stored fine queries, the hard negatives of the training
+recipe, and *error-mined* queries: of 4096 candidates per garment (surface samples moved by N(0, 3 cm)), the 768
+where the exact UDF and the prediction differ most (online hard-example mining, Shrivastava et al., CVPR 2016).
+AdamW with cosine decay, batch 4.  Writes ``OUT/model.pt`` (fp16, a model file `LatentSpace.load` reads) at the
 end, and ``OUT/checkpoint.pt`` (fp32 weights, optimiser, step, random state; atomic) every ``--checkpoint-every``
-steps, from which ``--resume`` continues exactly.  1200 steps at lr 7e-4 take about 75 min on one thread.
+steps, from which ``--resume`` continues exactly.  1200 steps at lr 7e-4 take about 75 min on one thread.  A
+model from it needs the rest re-derived before it is used: `experiments/train_mapping.sh` (the prior's bank is
+fitted through the decoder), `experiments/train_directions.sh`, then every result.
 
-Measured on 19 fresh procedural garments (seed 980000) against the cycle-stage model: boundary loops equal to the
-truth's 13 of 19 (11), boundary length within 15 % 11 (8), normal consistency 0.952 (0.951), CD 5.7e-4 (5.8e-4),
-reconstructed crotches 4 cm from the truth's (28 cm); generated trousers with legs joined below 0.6 m 1 of 9 (6).
-700 steps at lr 1e-3 parted the legs as well but tattered sleeves and hoods.  What 1200 steps cost: more ragged
-hems, hooded sleeveless jackets whose fits grow sleeves, and a hooded tee decoded from the encoder's code without
-its hood (results/latent_diagnosis.md, results/surface_quality.md).  The mapping's bank and the edit directions are
-fitted to the latent model, so `experiments/train_mapping.sh` and `experiments/train_directions.sh` follow it.
+What it measured with all of that re-derived (1200 steps, lr 7e-4): the legs part (generated trousers joined below
+0.6 m on 1 of 9 garments instead of 6, reconstructed crotches 0-8 cm below the truth's instead of 7-16; real
+held-out garments of the right kind 29 of 29 instead of 27), but thin parts tear: a fresh sleeveless dress loses a
+strap, generated long sleeves and straps tear, hems are more ragged (boundary within 15 % of the truth's on 9 of 19
+fresh garments instead of 12), and the hooded sleeveless jackets' fits grow sleeves.  700 steps at lr 1e-3 tore
+more.  A 128^3 grid makes each code-fitting step 3x dearer; `GridUDFDecoder.local_features` brings it back.
 """
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def _run_args(args) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default="pretrained", help="the model to start from (a model file or 'pretrained')")
+    ap.add_argument("--model", default="pretrained", help="the model to start from (a model file, or 'pretrained': the shipped one)")
     ap.add_argument("--data", default="data/default32")
     ap.add_argument("--out", type=Path, default=Path("runs/fine128"), help="run folder (model.pt, checkpoint.pt)")
     ap.add_argument("--grid", type=int, default=128)

@@ -32,16 +32,12 @@ P2S_CEILING = {"unseen": 0.04, "seen": 0.045}
 #: P2S, reconstruction -> truth, is then small by construction: only its CD, which also counts what it misses, is a
 #: fair baseline.)
 BASELINE_FACTOR = 3.0
-#: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction
-#: (`wordrobe reconstruct`'s default, the fitted code) ...
+#: A garment's own reconstruction must be at least this much closer (CD) to it than another garment's reconstruction.
 NEIGHBOUR_FACTOR = 2.0
-#: ... and with the encoder's code alone (the paper's protocol), this much.  The hardest pair is the fresh hooded tee
-#: and the plain tee: an encoder code that decodes the hooded tee without its hood makes the tee's reconstruction
-#: nearly as close to it as its own.  The shipped model's last stage (a 128^3 fine decoder, which parts trouser
-#: legs) decodes that code without the hood: 1.9x (CD 42e-4), where the model before it kept a torn fragment (4.4x,
-#: 18e-4); the fitted code keeps the hood and passes at `NEIGHBOUR_FACTOR` (results/latent_diagnosis.md).  A model
-#: that ignored its input measures about 1x.
-ENCODER_NEIGHBOUR_FACTOR = 1.6
+#: The hardest of these goals with the encoder's code alone: an encoder that decodes the fresh hooded tee without its
+#: hood (CD 61e-4 where its own fit gives 10e-4) makes the dress's reconstruction as close to it as its own.  The
+#: shipped encoder (cycle stage with part twins queried half where the twin differs, results/latent_diagnosis.md,
+#: "Why do unseen categories fail?") keeps a hood, torn but there (CD 18e-4), and passes.
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +97,8 @@ def test_pretrained_loads_small_and_complete(pretrained_space):
     assert DEFAULT_ASSET.stat().st_size < 8 * 2**20  # a few MB inside the package
     assert space.level == "fine"
     # the documented command (experiments/train_default_model.sh): the default preset, whose encoder the second
-    # cycle round gives a residual head of width 256 (`wordrobe train cycle --head 256`) and whose fine decoder the
-    # last stage rebuilds on a 128^3 grid (experiments/train_fine_decoder.py --grid 128)
-    assert space.config == dataclasses.replace(LatentConfig.default(), encoder_head=256, grid_res=(32, 128))
+    # cycle round gives a residual head of width 256 (`wordrobe train cycle --head 256`)
+    assert space.config == dataclasses.replace(LatentConfig.default(), encoder_head=256)
     d = space.config.latent_dim
     assert space.latent_mean.shape == (d,) and space.latent_cov.shape == (d, d)
     assert np.all(np.linalg.eigvalsh(space.latent_cov) > -1e-6) and np.trace(space.latent_cov) > 0
@@ -144,7 +139,7 @@ def _neighbour_ratios(fresh):
 def test_pretrained_reconstruction_is_closer_to_its_garment_than_to_its_neighbours(fresh):
     """Codes carry *this* garment: A's reconstruction is much closer to A than B's reconstruction is (a model that
     ignored its input would fail at any factor)."""
-    bad = [r for r in _neighbour_ratios(fresh) if r[2] < ENCODER_NEIGHBOUR_FACTOR]
+    bad = [r for r in _neighbour_ratios(fresh) if r[2] < NEIGHBOUR_FACTOR]
     assert not bad, bad
 
 
