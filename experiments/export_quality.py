@@ -80,13 +80,13 @@ def main(argv=None) -> int:
                      f"{r['charts']} | {r['density_p10']:.2f} / {r['density_p90']:.2f} | {r['stretch_p95']:.2f} | "
                      f"{r['texture_s']:.2f} |")
     checked = [r for r in rows if r["openings_of_kind"] is not None]
-    lines += ["", f"One piece: {sum(r['pieces'] == 1 for r in rows)} of {len(rows)}; the openings of their kind: "
-              f"{sum(r['openings'] == r['openings_of_kind'] for r in checked)} of {len(checked)}; at most 8 UV "
-              f"charts: {sum(r['charts'] <= 8 for r in rows)} of {len(rows)}."]
+    summary = (f"One piece: {sum(r['pieces'] == 1 for r in rows)} of {len(rows)}; the openings of their kind: "
+               f"{sum(r['openings'] == r['openings_of_kind'] for r in checked)} of {len(checked)}; at most 8 UV "
+               f"charts: {sum(r['charts'] <= 8 for r in rows)} of {len(rows)}.")
     md = args.results / "export_quality.md"
-    lines += ["", kept_observations(md)]
+    lines += ["", summary, "", kept_observations(md)]
     fileio.atomic_write_bytes(md, ("\n".join(lines) + "\n").encode())
-    print(lines[-3])
+    print(summary)
     return 0
 
 

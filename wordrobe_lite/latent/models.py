@@ -548,6 +548,13 @@ class GridUDFDecoder(nn.Module):
             nn.init.zeros_(self.fc_out.weight)
             nn.init.zeros_(self.fc_out.bias)
 
+    def _conv_grid(self, z: torch.Tensor) -> torch.Tensor:
+        """``(B, C, 16, 16, 16)``: the code through the linear map and the transposed convolutions."""
+        h = self.fc(z).view(z.shape[0], self.conv_widths[0], 4, 4, 4)
+        for up in self.ups:
+            h = up(F.leaky_relu(h, 0.2))
+        return h
+
     def feature_blocks(self, z: torch.Tensor) -> torch.Tensor:
         """The feature grids of latents ``z (B, L)`` as `trilinear` reads them fastest (decode once, query many
         times): the blocked layout ``(B, R/2, R/2, R/2, 2, 2, 2, C)`` of the last voxel shuffle, or
@@ -556,9 +563,7 @@ class GridUDFDecoder(nn.Module):
         The voxel shuffles work channels-last (``(B, R, R, R, C)``): each is one GEMM; the grid of the last one
         is never interleaved (a copy of the largest tensor of the decoder, forwards and backwards)."""
         b = z.shape[0]
-        h = self.fc(z).view(b, self.conv_widths[0], 4, 4, 4)
-        for up in self.ups:
-            h = up(F.leaky_relu(h, 0.2))
+        h = self._conv_grid(z)
         if not self.shuffles:
             return h
         h = h.permute(0, 2, 3, 4, 1)                                            # (B, R, R, R, C)
@@ -579,7 +584,10 @@ class GridUDFDecoder(nn.Module):
 
     def query(self, grid: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
         """Logits ``(B, Q)`` at ``queries (B, Q, 3)`` from precomputed feature grids (either layout)."""
-        feats = trilinear(grid, queries)
+        return self._head(trilinear(grid, queries), queries)
+
+    def _head(self, feats: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, Q)`` from the features ``(B, Q, C)`` at ``queries`` and their positional encoding."""
         h = self.mlp(torch.cat([feats, self.encoding(queries.float())], dim=-1))
         return self.fc_out(h).squeeze(-1)
 
@@ -593,9 +601,7 @@ class GridUDFDecoder(nn.Module):
         whole grid: at 128^3 a fitting step is several times cheaper, forwards and backwards.  Equal to
         ``trilinear(feature_grid(z), queries)`` up to float rounding."""
         b, q = queries.shape[0], queries.shape[1]
-        h = self.fc(z).view(b, self.conv_widths[0], 4, 4, 4)
-        for up in self.ups:
-            h = up(F.leaky_relu(h, 0.2))
+        h = self._conv_grid(z)
         r = self.grid_res
         u = ((queries.float() + 1.0) * 0.5 * (r - 1)).clamp(0.0, r - 1 - 1e-4)
         i0 = u.detach().floor()
@@ -627,7 +633,5 @@ class GridUDFDecoder(nn.Module):
     def forward(self, queries: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         _check_decoder_inputs(queries, z)
         if not self.training and self.shuffles and 64 * queries.shape[0] * queries.shape[1] < self.grid_res ** 3:
-            feats = self.local_features(z, queries)      # few queries: the nodes they touch (a code fit's step)
-            h = self.mlp(torch.cat([feats, self.encoding(queries.float())], dim=-1))
-            return self.fc_out(h).squeeze(-1)
+            return self._head(self.local_features(z, queries), queries)   # few queries: the nodes they touch
         return self.query(self.feature_blocks(z), queries)
